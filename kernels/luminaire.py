@@ -52,22 +52,22 @@ def ray_eps(geo: SceneGeometry, p: wp.vec3) -> float:
 def occluded(geo: SceneGeometry, p: wp.vec3, n: wp.vec3, target: wp.vec3, eps: float) -> bool:
     """Whether a triangle blocks the segment from ``p`` to ``target``.
 
-    ``mesh_query_ray`` has no t_min, so the ray starts ``eps`` off the surface along ``n`` (the side facing
-    ``target``: a point never shadows itself) and stops ``eps`` short of the target.
+    ``mesh_query_ray_anyhit`` has no t_min, so the ray starts ``eps`` off the surface along ``n`` (the side
+    facing ``target``: a point never shadows itself) and stops ``eps`` short of the target. Any-hit tests the
+    same triangles as ``mesh_query_ray`` (same yes/no answer) but stops at the first blocker.
     """
     o = p + n * eps
     to = target - o
     dist = wp.length(to)
     blocked = bool(False)
     if dist > 2.0 * eps:
-        q = wp.mesh_query_ray(geo.mesh, o, to / dist, dist - eps)
-        blocked = q.result
+        blocked = wp.mesh_query_ray_anyhit(geo.mesh, o, to / dist, dist - eps)
     return blocked
 
 
 @wp.func_grad(occluded)
 def adj_occluded(geo: SceneGeometry, p: wp.vec3, n: wp.vec3, target: wp.vec3, eps: float, adj_blocked: bool):
-    """Visibility is a 0/1 factor with no gradient (WARP_NOTES §2a): skip the adjoint of ``mesh_query_ray``,
+    """Visibility is a 0/1 factor with no gradient (WARP_NOTES §2a): skip the adjoint of the BVH query,
     which would only propagate zeros at the price of a second BVH traversal (about half of a Tape's backward
     pass through the path-vertex evaluation)."""
     pass

@@ -27,8 +27,9 @@ Paths depend only on the geometry and the random numbers of (seed, point, sample
 and so do the reuse weights. The same path walk therefore serves two execution modes:
 
 * fused, for simulation: next-event estimation on the fly, forward only; one thread per tile
-  (``make_fused_kernel``, CPU) or one thread per path plus a fixed-order reduction (``make_sample_kernel``
-  and ``add_contributions``, GPU), both built from ``make_path_contribution``;
+  (``make_fused_kernel``, CPU: a tile's weights stay in registers/cache) or one thread per path streaming its
+  reuse densities to memory plus a fixed-order reduction (``make_sample_kernel`` and ``add_contributions``,
+  GPU: nothing tile-sized per thread), bitwise the same sums;
 * record + evaluate (``make_record_kernel`` untaped, then the differentiable ``make_evaluate_kernel``):
   the vertices (position, flipped normal, throughput, path) and each path's tile weights are stored once,
   and the luminaire terms are evaluated on them; Tape gradients w.r.t. luminaire position, rotation and
@@ -115,46 +116,61 @@ def make_extend_path(options: TraceOptions) -> wp.Function:
 
 
 @functools.cache
-def make_tile_weights(features: Features, options: TraceOptions) -> wp.Function:
-    """Func ``(geo, points, normals, tile_points, first, count, i, x, nx) -> tile vector``: reuse weights c_ij.
-
-    For the first vertex x (normal nx, flipped toward the arriving ray) of the path of slot ``i`` of the tile
-    whose points are ``tile_points[first : first + count]``: the share c_ij of that path's estimate that slot j
-    receives (balance heuristic over the tile's cosine-sampling densities; see the module docstring). The
-    shares sum to 1. Visibility from the other points is tested with shadow rays where geometry can occlude.
+def make_connection_density(features: Features) -> wp.Function:
+    """Func ``(geo, m, n, x, nx, test_visibility) -> float``: g(x) = V cos θ_m cos θ_x / r², the (unnormalised)
+    density with which the measuring point (m, normal n) samples the path vertex x (normal nx, flipped toward
+    the arriving ray); 0 behind either surface. Visibility is tested only where geometry can occlude and
+    ``test_visibility`` is set (a path's own point sees its vertex by construction).
     """
+
+    @wp.func
+    def connection_density(geo: SceneGeometry, m: wp.vec3, n: wp.vec3, x: wp.vec3, nx: wp.vec3,
+                           test_visibility: bool) -> float:
+        d = x - m
+        cos_m = wp.dot(n, d)
+        cos_x = -wp.dot(nx, d)
+        density = float(0.0)
+        if cos_m > 0.0 and cos_x > 0.0:
+            r2 = wp.dot(d, d)
+            density = cos_m * cos_x / (r2 * r2)  # cos θ_m cos θ_x / r² with unnormalised d
+            if wp.static(features.occlusion):
+                if test_visibility:
+                    if occluded(geo, m, n, x, ray_eps(geo, m)):
+                        density = 0.0
+        return density
+
+    return connection_density
+
+
+@functools.cache
+def make_tile_densities(features: Features, options: TraceOptions) -> wp.Function:
+    """Func ``(geo, points, normals, tile_points, first, count, i, x, nx) -> (tile vector g, total)``.
+
+    For the first vertex x (normal nx) of the path of slot ``i`` of the tile whose points are
+    ``tile_points[first : first + count]``: every slot's connection density g_j(x) and their sum; the reuse
+    weights are c_ij = g_j / total (balance heuristic; see the module docstring). Where no slot has a positive
+    density (x grazes the path's own point), g is 1 at slot i and the total 1: the plain estimate.
+    """
+    connection_density = make_connection_density(features)
     slot_floats = tile_vector(options)
 
     @wp.func
-    def tile_weights(geo: SceneGeometry, points: wp.array[wp.vec3], normals: wp.array[wp.vec3],
-                     tile_points: wp.array[int], first: int, count: int, i: int, x: wp.vec3, nx: wp.vec3):
+    def tile_densities(geo: SceneGeometry, points: wp.array[wp.vec3], normals: wp.array[wp.vec3],
+                       tile_points: wp.array[int], first: int, count: int, i: int, x: wp.vec3, nx: wp.vec3):
         g = slot_floats()
         total = float(0.0)
         for k in range(count):
             p = tile_points[first + k]
-            m = points[p]
-            n = normals[p]
-            d = x - m
-            cos_m = wp.dot(n, d)
-            cos_x = -wp.dot(nx, d)
-            density = float(0.0)
-            if cos_m > 0.0 and cos_x > 0.0:
-                r2 = wp.dot(d, d)
-                density = cos_m * cos_x / (r2 * r2)  # cos θ_k cos θ_x / r² with unnormalised d
-                if wp.static(features.occlusion):
-                    if k != i:
-                        if occluded(geo, m, n, x, ray_eps(geo, m)):
-                            density = 0.0
+            density = connection_density(geo, points[p], normals[p], x, nx, k != i)
             g[k] = density
             total += density
-        if total > 0.0:
-            g = g / total
-        else:  # x grazes the path's own point: keep the plain estimate
+        if total <= 0.0:
             g = slot_floats()
             g[i] = 1.0
-        return g
+            total = 1.0
+        return g, total
 
-    return tile_weights
+    return tile_densities
 
 
 @functools.cache
@@ -190,7 +206,7 @@ def make_path_contribution(features: Features, options: TraceOptions) -> wp.Func
     """
     extend_path = make_extend_path(options)
     path_continuation = make_path_continuation(features, options)
-    tile_weights = make_tile_weights(features, options)
+    tile_densities = make_tile_densities(features, options)
     slot_floats = tile_vector(options)
 
     @wp.func
@@ -203,7 +219,8 @@ def make_path_contribution(features: Features, options: TraceOptions) -> wp.Func
         if alive:
             est = wp.dot(path_continuation(geo, lum, seed, p, sample, bounces, x, nx, thr), lum.lux_weights)
             if wp.static(options.tile_size > 1):
-                c = est * tile_weights(geo, points, normals, tile_points, first, count, i, x, nx)
+                g, total = tile_densities(geo, points, normals, tile_points, first, count, i, x, nx)
+                c = g * (est / total)  # the same products as trace_samples + add_contributions: bitwise equal
             else:
                 c[0] = est
         return c
@@ -269,14 +286,19 @@ def make_fused_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
 
 @functools.cache
 def make_sample_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
-    """Kernel writing every path's contributions to its tile, one thread per path (for GPUs).
+    """Kernel writing every path's reuse densities and estimate scale, one thread per path (for GPUs).
 
     Launch with ``dim = (samples, tile_count, tile_size)``: thread (s, t, i) traces sample first_sample + s of
-    slot i of tile ``tile0 + t`` and writes c_ij · est_i into ``contrib_out[s, q − q0, i]`` for each slot j, q
-    being slot j's position in ``tile_points`` and q0 = ``tile_bounds[tile0]``. ``add_contributions`` then sums
-    over i in a fixed order (no atomics: bitwise reproducible).
+    slot i of tile ``tile0 + t``; with q_j slot j's position in ``tile_points`` and q0 = ``tile_bounds[tile0]``,
+    it writes g_j(x_i) into ``density_out[s, q_j − q0, i]`` for each slot j and est_i / Σ_j g_j into
+    ``scale_out[s, q_i − q0]`` (0 when the first ray escapes; the densities are then left unwritten).
+    ``add_contributions`` then sums c_ij · est_i = g_j · scale_i over i in a fixed order (no atomics: bitwise
+    reproducible, and bitwise equal to ``make_fused_kernel``). Nothing tile-sized is held per thread: the
+    densities stream to memory as the connection rays return.
     """
-    path_contribution = make_path_contribution(features, options)
+    extend_path = make_extend_path(options)
+    path_continuation = make_path_continuation(features, options)
+    connection_density = make_connection_density(features)
 
     @wp.kernel(enable_backward=False, module="unique")
     def trace_samples(
@@ -293,18 +315,36 @@ def make_sample_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
         first_sample: int,
         tile0: int,
         # Out:
-        contrib_out: wp.array3d[float],
+        density_out: wp.array3d[float],
+        scale_out: wp.array2d[float],
     ):
         s, t, i = wp.tid()
         first = tile_bounds[tile0 + t]
         count = tile_bounds[tile0 + t + 1] - first
         if i >= count:
             return
-        c = path_contribution(geo, lum, points, normals, tile_points, first, count, i, seed, first_sample + s,
-                              bounces)
         q0 = tile_bounds[tile0]
-        for j in range(count):
-            contrib_out[s, first + j - q0, i] = c[j]
+        p = tile_points[first + i]
+        sample = first_sample + s
+        alive, x, nx, thr = extend_path(geo, seed, p, sample, 0, points[p], normals[p], wp.vec3(1.0))
+        scale = float(0.0)
+        if alive:
+            est = wp.dot(path_continuation(geo, lum, seed, p, sample, bounces, x, nx, thr), lum.lux_weights)
+            total = float(1.0)
+            if wp.static(options.tile_size > 1):
+                total = float(0.0)
+                for k in range(count):
+                    pk = tile_points[first + k]
+                    density = connection_density(geo, points[pk], normals[pk], x, nx, k != i)
+                    density_out[s, first + k - q0, i] = density
+                    total += density
+            if total <= 0.0:  # as make_tile_densities: x grazes the path's own point, keep the plain estimate
+                total = 1.0
+                density_out[s, first + i - q0, i] = 1.0
+            if wp.static(options.tile_size == 1):
+                density_out[s, first - q0, 0] = 1.0
+            scale = est / total
+        scale_out[s, first + i - q0] = scale
 
     return trace_samples
 
@@ -316,7 +356,8 @@ def add_contributions(
     tile_points: wp.array[int],
     point_tile: wp.array[int],
     # In:
-    contrib: wp.array3d[float],
+    density: wp.array3d[float],
+    scale: wp.array2d[float],
     q0: int,
     start: int,
     stop: int,
@@ -324,22 +365,26 @@ def add_contributions(
     sum_out: wp.array[wp.float64],
     sumsq_out: wp.array[wp.float64],
 ):
-    """Per-sample estimates from ``trace_samples``' contributions, added to the running sums of rows in [start, stop).
+    """Per-sample estimates Σ_i g_j(x_i) · scale_i from ``trace_samples``, added to the running sums of rows in
+    [start, stop).
 
-    Launch with one thread per slot position q − q0 covered by the contributions.
+    Launch with one thread per slot position q − q0 covered by the densities.
     """
     q = q0 + wp.tid()
     row = tile_points[q]
     if row < start or row >= stop:
         return
     t = point_tile[row]
-    count = tile_bounds[t + 1] - tile_bounds[t]
+    first = tile_bounds[t]
+    count = tile_bounds[t + 1] - first
     s1 = wp.float64(0.0)
     s2 = wp.float64(0.0)
-    for s in range(contrib.shape[0]):
+    for s in range(density.shape[0]):
         e = float(0.0)
         for i in range(count):
-            e += contrib[s, q - q0, i]
+            scale_i = scale[s, first + i - q0]
+            if scale_i != 0.0:  # densities of escaped paths are not written
+                e += density[s, q - q0, i] * scale_i
         ed = wp.float64(e)
         s1 += ed
         s2 += ed * ed
@@ -358,7 +403,7 @@ def make_record_kernel(features: Features, options: TraceOptions, store: bool) -
     the counts) of the ``vertex_*_out`` arrays. The paths are those of the fused kernel with first_sample 0.
     """
     extend_path = make_extend_path(options)
-    tile_weights = make_tile_weights(features, options)
+    tile_densities = make_tile_densities(features, options)
     slot_floats = tile_vector(options)
 
     @wp.kernel(enable_backward=False, module="unique")
@@ -392,7 +437,8 @@ def make_record_kernel(features: Features, options: TraceOptions, store: bool) -
         alive, pos, nrm, thr = extend_path(geo, seed, p, k, 0, points[p], normals[p], wp.vec3(1.0))
         if wp.static(store):
             if alive:
-                path_weights_out[path] = tile_weights(geo, points, normals, tile_points, first, count, i, pos, nrm)
+                g, total = tile_densities(geo, points, normals, tile_points, first, count, i, pos, nrm)
+                path_weights_out[path] = g / total
         vertices = int(0)
         bounce = int(0)
         while alive:

@@ -37,8 +37,9 @@ from kido_warp.types import LuminaireTable
 MAX_BOUNCES = 1000
 """Largest accepted bounce cap. Russian roulette ends paths long before (≤ 20 vertices on average)."""
 CUDA_BUFFER_BYTES = 1 << 28
-"""Largest per-launch buffer of path contributions on CUDA (points × tile size × 4 B per sample): the samples
-of a batch are traced in launches of as many samples as fit (256 MiB; 9 samples of the 213k-point office)."""
+"""Largest per-launch buffer of reuse densities and scales on CUDA (points × (tile size + 1) × 4 B per sample):
+the samples of a batch are traced in launches of as many samples as fit (256 MiB; 9 samples of the 213k-point
+office)."""
 VERTEX_BYTES = 3 * 12 + 4
 """Device memory per recorded path vertex [B]: position, normal, throughput (vec3 each) and path (int32)."""
 
@@ -204,14 +205,15 @@ class IndirectTracer:
             return
         q0, q1 = int(tiles.bounds[t0]), int(tiles.bounds[t1])
         size = self.options.tile_size
-        per_launch = max(1, min(samples, CUDA_BUFFER_BYTES // ((q1 - q0) * size * 4)))
-        contrib = wp.empty((per_launch, q1 - q0, size), dtype=float, device=device)
+        per_launch = max(1, min(samples, CUDA_BUFFER_BYTES // ((q1 - q0) * (size + 1) * 4)))
+        density = wp.empty((per_launch, q1 - q0, size), dtype=float, device=device)
+        scale = wp.empty((per_launch, q1 - q0), dtype=float, device=device)
         for offset in range(0, samples, per_launch):
             n = min(per_launch, samples - offset)
             wp.launch(kernels[0], dim=(n, t1 - t0, size), inputs=[*common, int(first_sample) + offset, t0],
-                      outputs=[contrib], device=device)
+                      outputs=[density, scale], device=device)
             wp.launch(kernels[1], dim=q1 - q0, inputs=[tiles.bounds_d, tiles.members_d, tiles.point_tile_d,
-                                                      contrib[:n], q0, int(start), int(stop)],
+                                                      density[:n], scale[:n], q0, int(start), int(stop)],
                       outputs=[sum_out, sumsq_out], device=device)
 
 

@@ -6,11 +6,16 @@ import sys
 from pathlib import Path
 
 import pytest
+import warp as wp
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 """The project's shared data (photometry, references); CI lays it beside the checkout."""
 DATA = Path(__file__).resolve().parent / "data"
+
+needs_cuda = pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="no CUDA device")
+DEVICES = ["cpu", pytest.param("cuda", marks=[pytest.mark.cuda, needs_cuda])]
+"""Parametrisation of a test over the devices: the CPU always, CUDA where there is one (``pytest -m cuda``)."""
 
 
 @pytest.fixture(scope="session")

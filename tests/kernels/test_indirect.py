@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 import warp as wp
+from conftest import DEVICES
 
 from kido_warp import indirect
 from kido_warp.device_scene import DeviceScene
@@ -53,7 +54,7 @@ def run_indirect(scene: Scene | DeviceScene, *, samples: int, bounces: int, seed
     """Mean indirect illuminance [lx] and its standard error per point, with the tracer used."""
     ds = scene if isinstance(scene, DeviceScene) else DeviceScene.from_scene(scene, device="cpu", bounces=bounces)
     tracer = IndirectTracer(ds, bounces=bounces, seed=seed, options=options)
-    s1, s2 = (wp.zeros(ds.point_count, dtype=wp.float64) for _ in range(2))
+    s1, s2 = (wp.zeros(ds.point_count, dtype=wp.float64, device=ds.device) for _ in range(2))
     tracer.accumulate(0, samples, 0, ds.point_count, s1, s2)
     mean = s1.numpy() / samples
     var = np.maximum(s2.numpy() / samples - mean**2, 0.0) * samples / (samples - 1)
@@ -61,9 +62,9 @@ def run_indirect(scene: Scene | DeviceScene, *, samples: int, bounces: int, seed
 
 
 def direct_lux(ds: DeviceScene) -> np.ndarray:
-    e = wp.zeros(ds.point_count, dtype=wp.vec3)
+    e = wp.zeros(ds.point_count, dtype=wp.vec3, device=ds.device)
     wp.launch(make_direct_kernel(ds.features), dim=ds.point_count,
-              inputs=[ds.geometry, ds.luminaires, ds.points, ds.normals], outputs=[e])
+              inputs=[ds.geometry, ds.luminaires, ds.points, ds.normals], outputs=[e], device=ds.device)
     return ds.to_lux(e)
 
 
@@ -74,11 +75,12 @@ def average_stderr(stderr: np.ndarray, tracer: IndirectTracer) -> float:
 # CIE 171:2006 case 5.8 and the bounce cap
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize(("rho", "samples"), [(0.5, 64), (0.9, 512), (0.95, 512)])
-def test_cie171_cube_total(rho: float, samples: int) -> None:
+def test_cie171_cube_total(rho: float, samples: int, device: str) -> None:
     """Area average over all interior faces: direct Φ/A, total Φ/((1 − ρ)A) (paths average ~20 bounces at 0.95:
     a cap of 200 truncates a fraction 0.95^200 ≈ 4e-5 of the light)."""
-    ds = DeviceScene.from_scene(cube(rho), device="cpu", bounces=200)
+    ds = DeviceScene.from_scene(cube(rho), device=device, bounces=200)
     e_ind, stderr, tracer = run_indirect(ds, samples=samples, bounces=200)
     e_dir = direct_lux(ds)
     exact_dir = CUBE_FLUX_LM / CUBE_AREA_M2
@@ -406,14 +408,15 @@ def _convex_room(kind: str = "point") -> Scene:
     return b.build()
 
 
-def test_record_evaluate_equals_fused() -> None:
-    """PathCache.evaluate and the fused tracer use the same random numbers: same means to float32 rounding,
-    also in a scene that occludes (desks) and is coloured (three channels)."""
+@pytest.mark.parametrize("device", DEVICES)
+def test_record_evaluate_equals_fused(device: str) -> None:
+    """PathCache.evaluate and the tracer (fused on the CPU, per path on CUDA) use the same random numbers: same
+    means to float32 rounding, also in a scene that occludes (desks) and is coloured (three channels)."""
     for scene in (_convex_room(), _office()):
-        ds = DeviceScene.from_scene(scene, device="cpu", bounces=6)
+        ds = DeviceScene.from_scene(scene, device=device, bounces=6)
         fused, _, _ = run_indirect(ds, samples=24, bounces=6, seed=5)
         cache = PathCache(ds, bounces=6, seed=5, samples=24)
-        out = wp.zeros(ds.point_count, dtype=float)
+        out = wp.zeros(ds.point_count, dtype=float, device=device)
         cache.evaluate(out)
         np.testing.assert_allclose(out.numpy(), fused, rtol=FLOAT32_RTOL, atol=FLOAT32_RTOL * fused.max())
         assert cache.vertex_count > ds.point_count * 24  # more than one vertex per path on average
@@ -430,25 +433,26 @@ def test_moved_luminaire_reevaluates_without_retracing() -> None:
     np.testing.assert_allclose(moved.numpy(), fresh, rtol=FLOAT32_RTOL, atol=FLOAT32_RTOL * fresh.max())
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("kind", ["point", "spot"])
-def test_tape_gradient_matches_finite_differences(kind: str) -> None:
+def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> None:
     """d(mean indirect E)/d(luminaire position, rotation, scale) by a Tape over PathCache.evaluate against
     central differences on the same fixed paths (convex room: no visibility changes)."""
-    ds = DeviceScene.from_scene(_convex_room(kind), device="cpu", bounces=4, requires_grad=True)
+    ds = DeviceScene.from_scene(_convex_room(kind), device=device, bounces=4, requires_grad=True)
     cache = PathCache(ds, bounces=4, seed=3, samples=8)
     lum = ds.luminaires
     n = ds.point_count
 
     def objective() -> float:
-        out = wp.zeros(n, dtype=float)
+        out = wp.zeros(n, dtype=float, device=device)
         cache.evaluate(out)
         return float(out.numpy().astype(np.float64).mean())
 
-    out = wp.zeros(n, dtype=float, requires_grad=True)
+    out = wp.zeros(n, dtype=float, device=device, requires_grad=True)
     tape = wp.Tape()
     with tape:
         cache.evaluate(out)
-    tape.backward(grads={out: wp.full(n, 1.0 / n, dtype=float)})
+    tape.backward(grads={out: wp.full(n, 1.0 / n, dtype=float, device=device)})
     grads = {"pos": lum.pos.grad.numpy()[0], "rot": lum.rot.grad.numpy()[0], "scale": lum.scale.grad.numpy()[:1]}
     # E is linear in the scale (a large step is exact) and smooth in position and rotation (O(h²) truncation);
     # the steps keep the float32 rounding of the objective (~1e-7 relative) far below FD_RTOL.

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import DEVICES
 from optimize_scenes import convex_room
 
 from kido_warp.optimize.params import Layout
@@ -44,12 +45,13 @@ def _fd_check(model: IlluminanceModel, layout: Layout, cotangent: np.ndarray, rt
         np.testing.assert_allclose(grad, fd, rtol=0, atol=rtol * scale, err_msg=name)
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize(("kind", "coloured"), [("spot", False), ("spot", True), ("photometric", False)])
-def test_tape_gradients_match_central_differences(kind: str, coloured: bool) -> None:
+def test_tape_gradients_match_central_differences(kind: str, coloured: bool, device: str) -> None:
     """d(c·E)/d(position, rotation, dimming) of both luminaires: direct + indirect (indirect is the coloured
     room's spectral channels), convex room (visibility never changes), same recorded paths on both sides."""
     scene = convex_room(kind, coloured=coloured, dimming=0.7)
-    model = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=1, device="cpu")
+    model = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=1, device=device)
     assert model.device_scene.features.indirect and model.device_scene.features.spectral is coloured
     cotangent = np.random.default_rng(2).uniform(0.5, 1.5, model.point_count)
     _fd_check(model, Layout.of(scene), cotangent, FD_RTOL[kind])
@@ -69,13 +71,14 @@ def test_indirect_part_of_the_gradient_is_checked() -> None:
     assert np.abs(g_full - g_direct).max() > 0.1 * np.abs(g_full).max()
 
 
-def test_values_equal_the_forward_simulation() -> None:
+@pytest.mark.parametrize("device", DEVICES)
+def test_values_equal_the_forward_simulation(device: str) -> None:
     """Same seed and samples: the recorded paths are the simulation's (direct exact, indirect the same mean)."""
     scene = convex_room("photometric", coloured=True)
-    model = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=4, device="cpu")
+    model = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=4, device=device)
     layout = Layout.of(scene)
     E = model.forward(layout.position, layout.rotation, layout.dimming)
-    reference = Simulation(scene, bounces=BOUNCES, seed=4, device="cpu").run(samples=SAMPLES).E_lux
+    reference = Simulation(scene, bounces=BOUNCES, seed=4, device=device).run(samples=SAMPLES).E_lux
     np.testing.assert_allclose(E, reference, rtol=FLOAT32_RTOL, atol=FLOAT32_RTOL * reference.max())
 
 

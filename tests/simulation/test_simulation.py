@@ -7,12 +7,11 @@ import time
 import numpy as np
 import pytest
 import warp as wp
+from conftest import needs_cuda
 
 from kido_warp.errors import KidoError
 from kido_warp.scene.builder import SceneBuilder
 from kido_warp.simulation import FIRST_BATCH, Simulation, resolve_device
-
-needs_cuda = pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="no CUDA device")
 
 
 def office(reflectance=0.5, *, lamp=(2.0, 2.5, 1.5), colour=None):

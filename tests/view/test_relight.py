@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
+from conftest import DEVICES
 from numpy.testing import assert_allclose
 from viewtools import BOUNCES, office
 
@@ -18,7 +19,6 @@ FLOAT32_RTOL = 2e-5
 """Float32 sums of up to tile-size (32) reuse terms in another order; relative to the largest value compared."""
 OFFICE = office()
 """The office at the tests' grid."""
-needs_cuda = pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="no CUDA device")
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -75,7 +75,7 @@ def test_relight_changes_only_the_moved_luminaire() -> None:
     assert before_indirect[1].max() > 0
 
 
-@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=[pytest.mark.cuda, needs_cuda])])
+@pytest.mark.parametrize("device", DEVICES)
 def test_result_is_a_fresh_simulation_of_the_moved_layout(device: str) -> None:
     move = {"position": [2.0, 2.6, -3.5], "rotation": [-0.5, 0.1, 0.0, 0.86]}
     simulation = Simulation(OFFICE, bounces=BOUNCES, device=device, seed=4)

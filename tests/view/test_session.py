@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import warp as wp
+from conftest import needs_cuda
 from numpy.testing import assert_allclose
 from viewtools import BOUNCES, office
 
@@ -118,7 +118,7 @@ def test_a_move_relights_only_that_luminaire_and_no_stale_sample_is_counted(sess
 
 
 @pytest.mark.cuda
-@pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="no CUDA device")
+@needs_cuda
 def test_on_cuda_every_state_is_a_fresh_simulation() -> None:
     with Session(OFFICE, bounces=BOUNCES, device="cuda", seed=SEED, max_samples=MAX_SAMPLES) as s:
         assert_matches(s.wait(lambda st: st.result is not None, WAIT_S), fresh(OFFICE, device="cuda"))
