@@ -454,8 +454,13 @@ def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> Non
         cache.evaluate(out)
     tape.backward(grads={out: wp.full(n, 1.0 / n, dtype=float, device=device)})
     grads = {"pos": lum.pos.grad.numpy()[0], "rot": lum.rot.grad.numpy()[0], "scale": lum.scale.grad.numpy()[:1]}
+    if kind == "point":  # isotropic: E does not depend on the orientation at all
+        np.testing.assert_array_equal(grads.pop("rot"), 0.0)
     # E is linear in the scale (a large step is exact) and smooth in position and rotation (O(h²) truncation);
-    # the steps keep the float32 rounding of the objective (~1e-7 relative) far below FD_RTOL.
+    # the steps keep the float32 rounding of the objective (~1e-7 relative) far below FD_RTOL. CUDA adds the
+    # atomics' summation order: repeated evaluations differ by a few float32 ulps (on the CPU they are equal),
+    # a noise floor of the differences of noise / h.
+    noise = max(abs(objective() - objective()) for _ in range(3))
     FD_STEP = {"pos": 1e-2, "rot": 1e-3, "scale": 0.1 * float(lum.scale.numpy()[0])}  # m, quaternion units, cd
     FD_RTOL = 2e-3
     for name, grad in grads.items():
@@ -473,5 +478,5 @@ def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> Non
             array.assign(base)
             fd = (values[0] - values[1]) / (2 * FD_STEP[name])
             scale = max(np.abs(grad).max(), 1e-12)
-            assert abs(grad[c] - fd) < FD_RTOL * scale + 1e-6, (name, c, grad, fd)
+            assert abs(grad[c] - fd) < FD_RTOL * scale + 4 * noise / FD_STEP[name] + 1e-6, (name, c, grad, fd)
     assert np.abs(grads["pos"]).max() > 0 and grads["scale"][0] > 0
