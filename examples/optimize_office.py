@@ -108,6 +108,10 @@ def main() -> None:
     print(f"optimiser: {stats['steps']} steps (best start), {stats['total_steps']} in all, {stats['evaluations']} "
           f"evaluations, {stats['backward_passes']} backward passes, {stats['time_s']:.1f} s; with the verification "
           f"{optimise_s:.1f} s ({after.result.samples} samples per point on {args.resolution}² grids)")
+    best = min(solution.starts, key=lambda r: r.loss)
+    print("starts (J, steps, result):", "; ".join(
+        f"{r.label}{' (the corner)' if r.label == 'scene' else ''} {r.loss:.3g}, {r.steps}, {r.result}"
+        for r in solution.starts), f"→ best: {best.label}")
     print("layout [m]:", np.round(solution.layout.position[:, [0, 2]], 2).tolist())
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
