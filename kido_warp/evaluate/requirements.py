@@ -147,18 +147,29 @@ def _requirement(ref: str, fields: Any, path: str | PathLike[str], lines: _Lines
                          + ", ".join(missing))
     if not isinstance(fields["name"], str):
         raise ParseError(path, lines.of(ref, "name"), f"task {ref}: name must be a string")
-    values = {}
+    problem = limit_problem(fields)
+    if problem is not None:
+        key, message = problem
+        raise ParseError(path, lines.of(ref, key), f"task {ref}: {message}")
+    return Requirement(ref=ref, name=fields["name"], **{key: float(fields[key]) for key in LIMIT_FIELDS})
+
+
+def limit_problem(limits: Mapping[str, Any]) -> tuple[str, str] | None:
+    """The first rule that the limits (``LIMIT_FIELDS`` → value) break, as (field, message), or None.
+
+    The rules of requirement files and of edits in ``kido view``: every limit a finite number ≥ 0 [lx, or 1
+    for U_o], U_o ≤ 1, and 0 < E_m_r ≤ E_m_m.
+    """
     for key in LIMIT_FIELDS:
-        value = fields[key]
+        value = limits[key]
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-            raise ParseError(path, lines.of(ref, key), f"task {ref}: {key} must be a number ≥ 0, got {value!r}")
-        values[key] = float(value)
-    if values["U_o"] > 1:
-        raise ParseError(path, lines.of(ref, "U_o"), f"task {ref}: U_o must lie in [0, 1], got {values['U_o']}")
-    if not 0 < values["E_m_r"] <= values["E_m_m"]:
-        raise ParseError(path, lines.of(ref, "E_m_m"), f"task {ref}: need 0 < E_m_r ≤ E_m_m, got E_m_r "
-                         f"{values['E_m_r']:g} and E_m_m {values['E_m_m']:g} lx")
-    return Requirement(ref=ref, name=fields["name"], **values)
+            return key, f"{key} must be a number ≥ 0, got {value!r}"
+    if limits["U_o"] > 1:
+        return "U_o", f"U_o must lie in [0, 1], got {limits['U_o']}"
+    if not 0 < limits["E_m_r"] <= limits["E_m_m"]:
+        return "E_m_m", (f"need 0 < E_m_r ≤ E_m_m, got E_m_r {limits['E_m_r']:g} and E_m_m "
+                         f"{limits['E_m_m']:g} lx")
+    return None
 
 
 class _Lines:

@@ -35,7 +35,13 @@ from numpy.typing import ArrayLike
 
 from kido_warp.errors import KidoError
 from kido_warp.evaluate.evaluation import Evaluation, evaluate, surface_requirements
-from kido_warp.evaluate.requirements import LIMIT_FIELDS, Requirement, builtin_requirements, find_requirement
+from kido_warp.evaluate.requirements import (
+    LIMIT_FIELDS,
+    Requirement,
+    builtin_requirements,
+    find_requirement,
+    limit_problem,
+)
 from kido_warp.result import SimulationResult
 from kido_warp.scene.model import Scene
 
@@ -355,7 +361,9 @@ class Session:
             if current is None:
                 raise KidoError("no task applies: choose one (set_task) before editing its values")
             edited = replace(current, **{quantity: float(value)})
-            _check_requirement(edited)
+            problem = limit_problem({key: getattr(edited, key) for key in LIMIT_FIELDS})
+            if problem is not None:
+                raise KidoError(problem[1])
             self._requirements[edited.ref] = edited
             self._reevaluate()
 
@@ -552,15 +560,3 @@ def _check_count(name: str, value: int, minimum: int) -> int:
     if isinstance(value, bool) or not whole or value < minimum:
         raise KidoError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
     return int(value)
-
-
-def _check_requirement(r: Requirement) -> None:
-    """The constraints that requirement files obey (``kido_warp.evaluate.requirements``)."""
-    for quantity in LIMIT_FIELDS:
-        value = getattr(r, quantity)
-        if not (math.isfinite(value) and value >= 0):
-            raise KidoError(f"{quantity} must be a number ≥ 0, got {value}")
-    if r.U_o > 1:
-        raise KidoError(f"U_o must lie in [0, 1], got {r.U_o}")
-    if not 0 < r.E_m_r <= r.E_m_m:
-        raise KidoError(f"need 0 < E_m_r ≤ E_m_m, got E_m_r {r.E_m_r:g} and E_m_m {r.E_m_m:g} lx")
