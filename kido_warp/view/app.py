@@ -207,10 +207,13 @@ class ViewApp:
             version, layout, shown_at = state.version, state.layout, time.monotonic()
 
     def show(self, state: ViewState) -> None:
-        """Write ``state`` into the scene and the panel."""
+        """Write ``state`` into the scene and the panel; a refinement is given up as soon as an edit has made a
+        newer layout (its state comes next: a move need not wait for the old layout's images)."""
         with self._lock:
             if state.evaluation is not None:
                 for s in state.evaluation.surfaces:
+                    if self.session.state().layout != state.layout:
+                        return
                     colors, name = surface_colors(s), s.surface.name
                     if np.array_equal(colors, self._colors.get(name)):
                         continue  # unchanged: spare the image encoding
