@@ -29,7 +29,8 @@ and so do the reuse weights. The same path walk therefore serves two execution m
 * fused, for simulation: next-event estimation on the fly, forward only; one thread per tile
   (``make_fused_kernel``, CPU: a tile's weights stay in registers/cache) or one thread per path streaming its
   reuse densities to memory plus a fixed-order reduction (``make_sample_kernel`` and ``add_contributions``,
-  GPU: nothing tile-sized per thread), bitwise the same sums;
+  GPU: nothing tile-sized per thread), the same sums (bitwise on one device; CUDA's fused multiply-adds
+  round the last bit differently from the CPU);
 * record + evaluate (``make_record_kernel`` untaped, then the differentiable ``make_evaluate_kernel``):
   the vertices (position, flipped normal, throughput, path) and each path's tile weights are stored once,
   and the luminaire terms are evaluated on them; Tape gradients w.r.t. luminaire position, rotation and
@@ -220,7 +221,7 @@ def make_path_contribution(features: Features, options: TraceOptions) -> wp.Func
             est = wp.dot(path_continuation(geo, lum, seed, p, sample, bounces, x, nx, thr), lum.lux_weights)
             if wp.static(options.tile_size > 1):
                 g, total = tile_densities(geo, points, normals, tile_points, first, count, i, x, nx)
-                c = g * (est / total)  # the same products as trace_samples + add_contributions: bitwise equal
+                c = g * (est / total)  # the products of trace_samples + add_contributions: bitwise equal on the CPU
             else:
                 c[0] = est
         return c
@@ -293,7 +294,7 @@ def make_sample_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
     it writes g_j(x_i) into ``density_out[s, q_j − q0, i]`` for each slot j and est_i / Σ_j g_j into
     ``scale_out[s, q_i − q0]`` (0 when the first ray escapes; the densities are then left unwritten).
     ``add_contributions`` then sums c_ij · est_i = g_j · scale_i over i in a fixed order (no atomics: bitwise
-    reproducible, and bitwise equal to ``make_fused_kernel``). Nothing tile-sized is held per thread: the
+    reproducible; on the CPU bitwise equal to ``make_fused_kernel``). Nothing tile-sized is held per thread: the
     densities stream to memory as the connection rays return.
     """
     extend_path = make_extend_path(options)

@@ -459,8 +459,9 @@ def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> Non
     # E is linear in the scale (a large step is exact) and smooth in position and rotation (O(h²) truncation);
     # the steps keep the float32 rounding of the objective (~1e-7 relative) far below FD_RTOL. CUDA adds the
     # atomics' summation order: repeated evaluations differ by a few float32 ulps (on the CPU they are equal),
-    # a noise floor of the differences of noise / h.
-    noise = max(abs(objective() - objective()) for _ in range(3))
+    # which moves a central difference by up to spread / 2h; the bound below allows twice the measured spread.
+    spread = max(abs(objective() - objective()) for _ in range(3))
+    assert spread <= 1e-5 * abs(objective())  # rounding only: a race would scatter far more
     FD_STEP = {"pos": 1e-2, "rot": 1e-3, "scale": 0.1 * float(lum.scale.numpy()[0])}  # m, quaternion units, cd
     FD_RTOL = 2e-3
     for name, grad in grads.items():
@@ -478,5 +479,5 @@ def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> Non
             array.assign(base)
             fd = (values[0] - values[1]) / (2 * FD_STEP[name])
             scale = max(np.abs(grad).max(), 1e-12)
-            assert abs(grad[c] - fd) < FD_RTOL * scale + 4 * noise / FD_STEP[name] + 1e-6, (name, c, grad, fd)
+            assert abs(grad[c] - fd) < FD_RTOL * scale + spread / FD_STEP[name] + 1e-6, (name, c, grad, fd)
     assert np.abs(grads["pos"]).max() > 0 and grads["scale"][0] > 0
