@@ -339,10 +339,10 @@ def make_sample_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
                     density = connection_density(geo, points[pk], normals[pk], x, nx, k != i)
                     density_out[s, first + k - q0, i] = density
                     total += density
-            if total <= 0.0:  # as make_tile_densities: x grazes the path's own point, keep the plain estimate
-                total = 1.0
-                density_out[s, first + i - q0, i] = 1.0
-            if wp.static(options.tile_size == 1):
+                if total <= 0.0:  # as make_tile_densities: x grazes the path's own point, keep the plain estimate
+                    total = 1.0
+                    density_out[s, first + i - q0, i] = 1.0
+            else:
                 density_out[s, first - q0, 0] = 1.0
             scale = est / total
         scale_out[s, first + i - q0] = scale
