@@ -164,6 +164,18 @@ def with_product(scene: Scene, product: Product, count: int, limits: Limits = Li
     Raises:
         KidoError: ``count`` < 1, no luminaire to copy the pose from, or no grid holds ``count`` of them apart.
     """
+    fresh = with_copies(scene, product, count)
+    return LayoutSpace(fresh, ("position",), limits).grid_layout().applied_to(fresh)
+
+
+def with_copies(scene: Scene, product: Product, count: int) -> Scene:
+    """``scene`` with its positioned luminaires replaced by ``count`` of ``product`` at full output, all at the
+    first luminaire's pose (to be placed: :func:`with_product`, ``grids.grid_scene``), with its maintenance
+    factor; directional lights stay.
+
+    Raises:
+        KidoError: ``count`` < 1, or no luminaire to copy the pose from.
+    """
     if count < 1:
         raise KidoError(f"the luminaire count must be at least 1, got {count}")
     lum = template(scene)
@@ -175,8 +187,7 @@ def with_product(scene: Scene, product: Product, count: int, limits: Limits = Li
                      ies_path=product.file.name, cct_K=luminaire_cct_K(None, photometry, default_K=DEFAULT_CCT_K),
                      maintenance_factor=lum.maintenance_factor) for k in range(count)]
     kept = [x for x in scene.luminaires if not kind_of(x).positioned]
-    fresh = replace(scene, luminaires=new + kept)
-    return LayoutSpace(fresh, ("position",), limits).grid_layout().applied_to(fresh)
+    return replace(scene, luminaires=new + kept)
 
 
 def lumen_method_counts(scene: Scene, product: Product, task: str | None = None,

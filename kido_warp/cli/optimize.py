@@ -40,6 +40,7 @@ from kido_warp.evaluation.requirements import builtin_requirements, load_require
 
 if TYPE_CHECKING:
     from kido_warp.optimize.catalogue import Product
+    from kido_warp.optimize.grids import GridSearch
     from kido_warp.optimize.params import Layout
     from kido_warp.optimize.search import Trial
     from kido_warp.optimize.solve import Progress, Solution
@@ -100,14 +101,13 @@ def optimize(
         help="Luminaire counts to search with --catalogue, N or MIN-MAX (default: from the lumen method).",
         show_default=False)] = None,
     objective: Annotated[str, typer.Option(
-        help="compliance (meet the targets) or power (the lowest installed power in use that meets them; "
-             "dimming always varies).")] = "compliance",
+        help="compliance (meet the targets), power (the lowest installed power in use that meets them; dimming "
+             "always varies) or cost (with --catalogue: the lowest installed price, then power).")] = "compliance",
 ) -> None:
     """Optimise the luminaire layout of SCENE for TASK and write optimized.gltf, report.json and overview sheets."""
     from kido_warp.optimize.objective import Weights
     from kido_warp.optimize.params import VARIABLES, Limits
-    from kido_warp.optimize.search import count_range
-    from kido_warp.optimize.solve import OBJECTIVES
+    from kido_warp.optimize.search import OBJECTIVES, count_range
 
     check_options(samples=verify_samples, bounces=bounces, device=device)
     for name, value in (("--max-steps", max_steps), ("--starts", starts), ("--samples", samples)):
@@ -121,7 +121,9 @@ def optimize(
         raise fail(f"--vary takes a comma-separated list of {', '.join(VARIABLES)}, got {vary!r}")
     if objective not in OBJECTIVES:
         raise fail(f"--objective takes one of {', '.join(OBJECTIVES)}, got {objective!r}")
-    if objective == "power" and "dimming" not in variables:
+    if objective == "cost" and catalogue is None:
+        raise fail("--objective cost needs --catalogue (the prices come from a TOML catalogue)")
+    if objective in ("power", "cost") and "dimming" not in variables:
         variables = (*variables, "dimming")  # dimming is what trades power against margin
     if count is not None and catalogue is None:
         raise fail("--count needs --catalogue (the count of a fixed set of luminaires is the scene's)")
@@ -138,6 +140,7 @@ def optimize(
         table = load_requirements(path, table)
 
     from kido_warp.optimize.catalogue import load_catalogue
+    from kido_warp.optimize.search import check_catalogue
     from kido_warp.optimize.solve import make_solver
     from kido_warp.output_set import check_output_folder, replace_folder
     from kido_warp.scene.gltf import load_scene, require_simulatable
@@ -146,6 +149,8 @@ def optimize(
     check_output_folder(out)
     start = time.perf_counter()
     products = load_catalogue(catalogue) if catalogue is not None else None
+    if products is not None:
+        check_catalogue(products, objective)  # a product without wattage or price fails before any work
     original = load_scene(scene)
     model = load_scene(scene, resolution_override=grid) if grid is not None else original
     load_s = time.perf_counter() - start
@@ -173,7 +178,8 @@ def optimize(
     search = None
     if products is not None:
         search = search_catalogue(model, task, products, counts=counts, objective=objective, limits=limits,
-                                  requirements=table, on_trial=_trial_printer(console), **common)
+                                  requirements=table, on_trial=_trial_printer(console),
+                                  on_grids=_grids_printer(console), **common)
         solution = search.solution
     else:
         solution = optimise(model, task, throw=False, limits=limits, fixed=fix or (), starts=starts,
@@ -194,10 +200,14 @@ def optimize(
                           style=VERDICT_STYLES.get(v.verdict or "", "")))
     report = _report(str(scene), model, solution, before, after, settings, load_s=load_s, total_s=total_s)
     if search is not None:
-        report["catalogue"] = {"chosen": search.product.name, "count": search.count, "time_s": search.time_s,
-                               "products": [r.document() for r in search.products]}
+        trial = search.trial
+        report["catalogue"] = {"chosen": search.product.name, "count": search.count, "objective": objective,
+                               "price": trial.price, "start": trial.start, "layout": trial.layout,
+                               "time_s": search.time_s, "products": [r.document() for r in search.products]}
+        price = "" if trial.price is None else f", price {trial.price:g}"
         stdout.print(f"chosen: {search.count} × {search.product.name} ({search.product.file.name}), "
-                     f"{_watts_text(report['power_W'])} in use of {_watts_text(report['installed_W'])} installed")
+                     f"{_watts_text(report['power_W'])} in use of {_watts_text(report['installed_W'])} installed"
+                     f"{price} ({trial.layout}, from the {trial.start})")
     files = _output_files(replace(original, luminaires=solution.scene.luminaires), report, before, after,
                           title=str(scene))
     written = replace_folder(out, files)
@@ -232,6 +242,19 @@ def _trial_printer(console: Console) -> Callable[[Product, Trial], None]:
         power = "" if trial.power_W is None else f", {trial.power_W:.1f} W in use"
         console.print(f"[bold]{product.name} × {trial.count}[/bold]: {outcome}{power} ({trial.time_s:.1f} s)",
                       highlight=False, soft_wrap=True)
+
+    return report
+
+
+def _grids_printer(console: Console) -> Callable[[Product, GridSearch], None]:
+    """A callback of the catalogue search printing one line per product's regular-grid search."""
+
+    def report(product: Product, grids: GridSearch) -> None:
+        best = grids.best[0] if grids.best else None
+        outcome = (f"best regular grid {best.nx} × {best.nz} at dimming {best.dimming:.3f}" if best else
+                   f"no regular grid can comply ({'; '.join(grids.failures[:2]) or 'none fits'})")
+        console.print(f"[bold]{product.name}[/bold]: {outcome} ({grids.screened} grids screened, {grids.estimated} "
+                      f"estimated, {grids.time_s:.1f} s)", highlight=False, soft_wrap=True)
 
     return report
 

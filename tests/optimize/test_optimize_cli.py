@@ -191,9 +191,11 @@ def test_the_catalogue_search_end_to_end(scenes, catalogue: Path, tmp_path: Path
                                 catalogue, "--objective", "power", "--max-steps", 40, *FAST, scenes["requirements"],
                                 "--samples", 4, "--verify-samples", 64)
     assert code == 0, stderr
-    assert "big × 1: " in stderr and "small × 2: " in stderr  # a line per count tried
     report = json.loads((out / "report.json").read_text())
-    chosen = report["catalogue"]["chosen"]
+    chosen, count = report["catalogue"]["chosen"], report["catalogue"]["count"]
+    assert "big: best regular grid" in stderr and "small: best regular grid" in stderr  # a line per product's grids
+    assert f"{chosen} × {count}: complies" in stderr  # and per layout tried
+    assert report["catalogue"]["start"].startswith("regular grid") and report["catalogue"]["objective"] == "power"
     assert "chosen: " in stdout and report["after"]["verdict"] == "pass"
     products = {p["name"]: p for p in report["catalogue"]["products"]}
     assert sorted(products) == ["big", "small"] and report["settings"]["objective"] == "power"
@@ -223,7 +225,9 @@ CATALOGUE_BAD_INPUTS = {
     "cannot_comply": (lambda c: ["--catalogue", c / "small.ies", "--count", "1"], "no product complies"),
     "count_without_catalogue": (lambda c: ["--count", "3"], "--count needs --catalogue"),
     "bad_count": (lambda c: ["--catalogue", c, "--count", "4-2"], "--count takes N or MIN-MAX"),
-    "objective": (lambda c: ["--objective", "cost"], "--objective takes one of compliance, power"),
+    "objective": (lambda c: ["--objective", "cheapest"], "--objective takes one of compliance, power, cost"),
+    "cost_without_catalogue": (lambda c: ["--objective", "cost"], "--objective cost needs --catalogue"),
+    "unpriced": (lambda c: ["--catalogue", c, "--objective", "cost"], "needs every product's price: big, small"),
     "scene_unrated": (lambda c: ["--objective", "power"], "needs every luminaire's wattage"),
     "fix": (lambda c: ["--catalogue", c, "--fix", "lamp"], "--fix cannot be combined with --catalogue"),
 }
