@@ -313,7 +313,8 @@ class PathCache:
         return self.vertex_count * per_vertex + self.path_weights.shape[0] * 4 * self.options.tile_size
 
     def evaluate(self, e_out: wp.array, luminaires: LuminaireTable | None = None, *,
-                 luminaire: int | None = None, differentiable: bool = True) -> None:
+                 luminaire: int | None = None, differentiable: bool = True,
+                 vertices: tuple[int, int] | None = None) -> None:
         """Add the recorded paths' indirect illuminance [lx] into ``e_out`` (float32).
 
         With ``luminaire`` None: the mean over samples of every luminaire's light, ``e_out`` of shape
@@ -321,21 +322,26 @@ class PathCache:
         ``requires_grad``). With ``luminaire = l``: luminaire l's share of every per-sample estimate, ``e_out`` of
         shape [samples × point_count] (sample k's estimate of point p at row ``k * point_count + p``).
         ``luminaires`` defaults to the scene's table (evaluated as it is now); ``differentiable`` False uses the
-        forward-only build of the kernel.
+        forward-only build of the kernel. ``vertices`` = (start, stop) evaluates those recorded vertices only (a
+        chunk: chunks of one ``e_out`` race on the CPU, each needs its own ``e_out``, summed afterwards).
         """
-        if self.vertex_count == 0:
+        v0, v1 = (0, self.vertex_count) if vertices is None else vertices
+        if v1 <= v0:
             return
+        rows = slice(v0, v1)
+        selected = slice(v0, v1) if self.scene.features.light_selection else slice(None)  # else 1-entry dummies
         scene, tiles = self.scene, self.tiles
         count = int(scene.luminaires.count)
         first, stop = (0, count) if luminaire is None else (int(luminaire), int(luminaire) + 1)
         stride, weight = (0, 1.0 / self.samples) if luminaire is None else (scene.point_count, 1.0)
         wp.launch(
             make_path_evaluation_kernel(scene.features, self.options, differentiable),
-            dim=self.vertex_count,
+            dim=v1 - v0,
             inputs=[scene.geometry, luminaires if luminaires is not None else scene.luminaires, scene.light_tree,
                     first, stop, tiles.bounds_d, tiles.members_d, tiles.point_tile_d, self.path_weights,
-                    self.vertex_pos, self.vertex_normal, self.vertex_throughput, self.vertex_path,
-                    self.vertex_light, self.vertex_pdf, self.samples, stride, weight],
+                    self.vertex_pos[rows], self.vertex_normal[rows], self.vertex_throughput[rows],
+                    self.vertex_path[rows], self.vertex_light[selected], self.vertex_pdf[selected], self.samples,
+                    stride, weight],
             outputs=[e_out],
             device=scene.device,
         )

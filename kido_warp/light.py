@@ -13,7 +13,8 @@ optimiser's differentiable model) is made of:
 The progressive tracer (:class:`~kido_warp.indirect.IndirectTracer`) and the recorded paths share the
 evaluator's reuse tiles. On the CPU, Warp runs one launch on one thread: :meth:`LightEvaluator.over_points`
 splits a point range into chunks launched from a thread pool (``wp.launch`` releases the GIL), each chunk
-writing only its own rows.
+writing only its own rows; :meth:`LightEvaluator.ranges` and :meth:`LightEvaluator.in_parallel` are the same
+split for other work (the optimiser's chunked Tape: each chunk its own outputs and gradient arrays).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from kido_warp.indirect import IndirectTracer, PathCache, ReuseTiles
 from kido_warp.kernels.direct import make_direct_kernel
 from kido_warp.kernels.trace import TraceOptions
 from kido_warp.result import SimulationResult, mean_and_stderr
+from kido_warp.types import LuminaireTable
 
 
 @functools.cache
@@ -95,33 +97,50 @@ class LightEvaluator:
         return PathCache(self.scene, bounces=self.bounces, seed=self.seed, samples=samples, options=self.options,
                          tiles=self.tiles)
 
-    def over_points(self, launch: Callable[[int, int], None]) -> None:
-        """Run ``launch(start, stop)`` over the point ranges, concurrently on the CPU; returns when the work is done.
+    def ranges(self, count: int) -> list[tuple[int, int]]:
+        """The evaluator's chunks of ``count`` items (points, path vertices): [start, stop) ranges, one per chunk
+        (CPU: one per core; elsewhere one), in order, some empty when ``count`` is smaller than the chunks."""
+        cuts = np.linspace(0, count, self._chunks + 1).astype(int)
+        return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
 
-        CUDA launches are asynchronous: the device is synchronised so that timings measure the work itself.
+    def in_parallel(self, tasks: list[Callable[[], None]]) -> None:
+        """Run the tasks, concurrently on the CPU (``wp.launch`` releases the GIL); returns when they are done.
+
+        Concurrent tasks must not share an output (CPU atomics are a plain read-modify-write). CUDA launches are
+        asynchronous: the device is synchronised so that timings measure the work itself.
         """
-        n = self.scene.point_count
-        cuts = np.linspace(0, n, min(self._chunks, max(n, 1)) + 1).astype(int)
-        ranges = [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
-        if len(ranges) <= 1:
-            for a, b in ranges:
-                launch(a, b)
+        if len(tasks) <= 1:
+            for task in tasks:
+                task()
         else:
-            for future in [_cpu_pool().submit(launch, a, b) for a, b in ranges]:
+            for future in [_cpu_pool().submit(task) for task in tasks]:
                 future.result()
         wp.synchronize_device(self.scene.device)
 
-    def direct(self, e_out: wp.array, *, luminaire: int | None = None) -> None:
+    def over_points(self, launch: Callable[[int, int], None]) -> None:
+        """Run ``launch(start, stop)`` over the point ranges, concurrently on the CPU; returns when the work is done."""
+        self.in_parallel([functools.partial(launch, a, b) for a, b in self.ranges(self.scene.point_count) if b > a])
+
+    def direct(self, e_out: wp.array, *, luminaire: int | None = None, luminaires: LuminaireTable | None = None,
+               rows: tuple[int, int] | None = None) -> None:
         """Write the direct irradiance (vec3 per point, channel convention of ``kido_warp.types``) of every
-        luminaire, or of ``luminaire`` alone, into ``e_out`` [point_count]. Differentiable inside a ``wp.Tape``."""
+        luminaire, or of ``luminaire`` alone, into ``e_out`` [point_count]. Differentiable inside a ``wp.Tape``.
+
+        ``luminaires`` replaces the scene's table (e.g. a copy with its own gradient arrays); ``rows`` = (start,
+        stop) computes those points only, in one launch on the calling thread (None: every point, in chunks).
+        """
         ds = self.scene
-        first, stop = (0, int(ds.luminaires.count)) if luminaire is None else (int(luminaire), int(luminaire) + 1)
+        table = ds.luminaires if luminaires is None else luminaires
+        first, stop = (0, int(table.count)) if luminaire is None else (int(luminaire), int(luminaire) + 1)
 
         def launch(a: int, b: int) -> None:
-            wp.launch(self._direct, dim=b - a, inputs=[ds.geometry, ds.luminaires, first, stop, ds.points[a:b],
+            wp.launch(self._direct, dim=b - a, inputs=[ds.geometry, table, first, stop, ds.points[a:b],
                                                        ds.normals[a:b]], outputs=[e_out[a:b]], device=ds.device)
 
-        self.over_points(launch)
+        if rows is None:
+            self.over_points(launch)
+        elif rows[1] > rows[0]:
+            launch(*rows)
 
     def direct_lux(self) -> NDArray[np.float64]:
         """Direct illuminance of every luminaire at every point [lx] (maintained), float64."""

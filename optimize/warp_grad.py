@@ -21,6 +21,7 @@ The model is valid for every pose: the device scene is ``pose_free`` (its kernel
 
 from __future__ import annotations
 
+import functools
 from typing import Protocol
 
 import numpy as np
@@ -33,6 +34,7 @@ from kido_warp.light import LightEvaluator
 from kido_warp.runtime import resolve_device
 from kido_warp.scene.layout import Layout
 from kido_warp.scene.model import Scene
+from kido_warp.types import LuminaireTable
 
 
 class HostFunction(Protocol):
@@ -68,20 +70,31 @@ class IlluminanceModel:
     """
 
     def __init__(self, scene: Scene, *, bounces: int = DEFAULT_BOUNCES, samples: int = DEFAULT_RECORDED_PATHS,
-                 seed: int = 0, device: str = DEFAULT_DEVICE) -> None:
+                 seed: int = 0, device: str = DEFAULT_DEVICE, chunks: int | None = None) -> None:
         self.device = resolve_device(device)
         ds = DeviceScene.from_scene(scene, device=self.device, bounces=bounces, requires_grad=True, pose_free=True)
         self.device_scene = ds
         self.offsets = ds.offsets
         self.luminaire_count = ds.luminaires.count
-        self._light = LightEvaluator(ds, bounces=bounces, seed=seed, chunks=1)  # one launch: the Tape records it
+        self._light = LightEvaluator(ds, bounces=bounces, seed=seed, chunks=chunks)
         self._paths = self._light.record_paths(samples)
         n = ds.point_count
+        self._rows = self._light.ranges(n)
+        self._vertices = self._light.ranges(self._paths.vertex_count if self._paths is not None else 0)
+        self._tables = [ds.luminaires, *(_private_table(ds.luminaires) for _ in self._rows[1:])]
         self._e_direct = wp.zeros(n, dtype=wp.vec3, device=self.device, requires_grad=True)
-        self._e_indirect = wp.zeros(n, dtype=float, device=self.device, requires_grad=True)
-        self._tape: wp.Tape | None = None
+        self._adj_indirect = wp.zeros(n, dtype=float, device=self.device)
+        self._e_indirect = [wp.zeros(n, dtype=float, device=self.device) for _ in self._rows]
+        for e in self._e_indirect:  # one cotangent for every chunk's own sum: the backward pass only reads it
+            e.grad = self._adj_indirect
+        self._tapes: list[wp.Tape] = []
         self._inputs: tuple[NDArray[np.float64], ...] | None = None
         self._E: NDArray[np.float64] | None = None
+
+    @property
+    def chunks(self) -> int:
+        """Chunks of the points and recorded vertices evaluated concurrently (CPU: one per core; CUDA: 1)."""
+        return len(self._rows)
 
     @property
     def point_count(self) -> int:
@@ -113,15 +126,25 @@ class IlluminanceModel:
             return self._E.copy()
         ds = self.device_scene
         ds.set_layout(Layout(*inputs))
-        self._e_indirect.zero_()
+        for table in self._tables[1:]:
+            for name in POSE_FIELDS:
+                wp.copy(getattr(table, name), getattr(ds.luminaires, name))
+        for e in self._e_indirect:
+            e.zero_()
         tape = wp.Tape()
-        with tape:
-            self._light.direct(self._e_direct)
-            if self._paths is not None:
-                self._paths.evaluate(self._e_indirect)
-        self._tape, self._inputs = tape, inputs
-        self._E = ds.to_lux(self._e_direct) + self._e_indirect.numpy().astype(np.float64)
+        with tape:  # the chunks' launches, recorded from the pool's threads
+            self._light.in_parallel([functools.partial(self._forward_chunk, k) for k in range(self.chunks)])
+        self._tapes, self._inputs = _split_tape(tape, self._tables), inputs
+        indirect = np.sum([e.numpy() for e in self._e_indirect], axis=0, dtype=np.float64)
+        self._E = ds.to_lux(self._e_direct) + indirect
         return self._E.copy()
+
+    def _forward_chunk(self, k: int) -> None:
+        """Chunk k: the direct light of its points and the recorded paths' light of its vertices, on its own
+        luminaire table (own gradient arrays) into its own indirect sum."""
+        self._light.direct(self._e_direct, luminaires=self._tables[k], rows=self._rows[k])
+        if self._paths is not None:
+            self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=self._vertices[k])
 
     def vjp(self, inputs: tuple[ArrayLike, ArrayLike, ArrayLike], cotangent: ArrayLike
             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -132,16 +155,38 @@ class IlluminanceModel:
         """
         self.forward(*inputs)
         c = np.asarray(cotangent, dtype=np.float64).reshape(self.point_count)
-        lum = self.device_scene.luminaires
-        tape = self._tape
-        tape.zero()
-        for array in (lum.pos, lum.rot, lum.scale):
-            array.grad.zero_()
+        for table in self._tables:
+            for name in POSE_FIELDS:
+                getattr(table, name).grad.zero_()
         if np.any(c != 0):
-            adj_direct = wp.array((c[:, None] * self.device_scene.lux_weights[None, :]).astype(np.float32),
-                                  dtype=wp.vec3, device=self.device)
-            adj_indirect = wp.array(c.astype(np.float32), dtype=float, device=self.device)
-            tape.backward(grads={self._e_direct: adj_direct, self._e_indirect: adj_indirect})
-        return (lum.pos.grad.numpy().astype(np.float64),
-                lum.rot.grad.numpy().astype(np.float64),
-                lum.scale.grad.numpy().astype(np.float64) * self.device_scene.scale_per_dimming)
+            self._e_direct.grad.assign((c[:, None] * self.device_scene.lux_weights[None, :]).astype(np.float32))
+            self._adj_indirect.assign(c.astype(np.float32))
+            self._light.in_parallel([tape.backward for tape in self._tapes])
+        position, rotation, scale = (np.sum([getattr(t, name).grad.numpy() for t in self._tables], axis=0,
+                                            dtype=np.float64) for name in POSE_FIELDS)
+        return position, rotation, scale * self.device_scene.scale_per_dimming
+
+
+POSE_FIELDS = ("pos", "rot", "scale")
+"""The luminaire table's differentiated arrays (the layout's position, rotation and dimming)."""
+
+
+def _private_table(table: LuminaireTable) -> LuminaireTable:
+    """A copy of ``table`` that shares every array but the pose fields, which are its own (with gradients): a
+    chunk's adjoint buffers, so that concurrent backward launches never add into the same array."""
+    copy = LuminaireTable()
+    for name in LuminaireTable.vars:
+        value = getattr(table, name)
+        setattr(copy, name, wp.empty_like(value, requires_grad=True) if name in POSE_FIELDS else value)
+    return copy
+
+
+def _split_tape(tape: wp.Tape, tables: list[LuminaireTable]) -> list[wp.Tape]:
+    """The launches of ``tape`` as one tape per chunk: those that read chunk k's luminaire table (in recorded order),
+    so that each chunk's backward pass runs on its own thread into its own gradient arrays."""
+    tapes = [wp.Tape() for _ in tables]
+    for launch in tape.launches:
+        inputs = launch[3]  # a recorded launch is [kernel, dim, max_blocks, inputs, outputs, device, ...]
+        k = next(k for k, table in enumerate(tables) if any(a is table for a in inputs))
+        tapes[k].launches.append(launch)
+    return tapes

@@ -62,6 +62,39 @@ def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | Non
           f"{v.result.time_s:.1f} s; {load()}")
 
 
+def bench_step(device: str, quick: bool) -> None:
+    """One forward evaluation and one backward pass of the optimiser's model (the office with six comets on the
+    optimiser's grids, 8 recorded paths) in one launch per kernel and in the default chunks (CPU: one per core)."""
+    import numpy as np
+
+    from kido_warp.optimize.params import Layout
+    from kido_warp.optimize.solve import OPTIMISER_RESOLUTION
+    from kido_warp.optimize.warp_grad import IlluminanceModel
+
+    scene = coarsened(office(6), (8, 8) if quick else OPTIMISER_RESOLUTION, AVERAGE_RESOLUTION)
+    layout = Layout.of(scene)
+    repeats = 2 if quick else 7
+    rng = np.random.default_rng(0)
+    for chunks in (1, None):
+        model = IlluminanceModel(scene, device=device, chunks=chunks)
+        cotangent = rng.uniform(0.5, 1.5, model.point_count)
+        forward, backward = [], []  # (wall, CPU of every thread) [s]
+        for k in range(repeats + 1):  # the first call compiles or loads the kernels
+            moved = (layout.position + 1e-3 * (k + 1), layout.rotation, layout.dimming)
+            t0, c0 = time.perf_counter(), time.process_time()
+            model.forward(*moved)
+            t1, c1 = time.perf_counter(), time.process_time()
+            model.vjp(moved, cotangent)
+            t2, c2 = time.perf_counter(), time.process_time()
+            if k:
+                forward.append((t1 - t0, c1 - c0))
+                backward.append((t2 - t1, c2 - c1))
+        f, b = np.median(forward, axis=0) * 1e3, np.median(backward, axis=0) * 1e3
+        print(f"step: {model.point_count} points, {model.chunks} chunk(s), {device}: forward {f[0]:.0f} ms "
+              f"({f[1]:.0f} ms CPU), backward {b[0]:.0f} ms ({b[1]:.0f} ms CPU) (medians of {repeats}); {load()}",
+              flush=True)
+
+
 def bench_catalogue(device: str, quick: bool, verify_samples: int | None, grid: int, max_steps: int,
                     products: int) -> None:
     import tempfile
@@ -96,7 +129,7 @@ def bench_catalogue(device: str, quick: bool, verify_samples: int | None, grid: 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("case", nargs="?", default="all", choices=("layout", "catalogue", "all"))
+    parser.add_argument("case", nargs="?", default="all", choices=("step", "layout", "catalogue", "all"))
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--fine", action="store_true", help="layout: every surface on 16×16 (before 12×8)")
@@ -107,6 +140,8 @@ def main() -> None:
     args = parser.parse_args()
     verify_samples = (16 if args.quick else args.verify_samples) or None
     print(load())
+    if args.case in ("step", "all"):
+        bench_step(args.device, args.quick)
     if args.case in ("layout", "all"):
         bench_layout(args.device, args.quick, args.fine, verify_samples)
     if args.case in ("catalogue", "all"):

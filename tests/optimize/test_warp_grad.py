@@ -94,3 +94,32 @@ def test_a_moved_layout_is_evaluated_anew_and_revisits_are_exact() -> None:
     np.testing.assert_allclose(other, reference, rtol=FLOAT32_RTOL, atol=FLOAT32_RTOL * reference.max())
     assert np.abs(other - first).max() > 1.0
     np.testing.assert_array_equal(model.forward(layout.position, layout.rotation, layout.dimming), first)
+
+
+CHUNK_RTOL = 1e-5
+"""Chunked and one-launch results sum the same float32 terms in other orders (per chunk, then across chunks)."""
+
+
+@pytest.mark.parametrize("luminaires", [2, 9])
+def test_chunked_values_and_gradients_equal_the_one_launch_ones(luminaires: int) -> None:
+    """Points and recorded vertices split over 2 or 3 concurrent chunks (each its own indirect sum and gradient
+    arrays) give the one-launch E and VJP; with 9 luminaires (light selection at the vertices) too. A shared
+    gradient array would lose updates to the race (docs/design.md, Warp: CPU atomics), a missed chunk its share."""
+    rng = np.random.default_rng(3)
+    positions = None if luminaires == 2 else [(x, 2.6, z) for x in (0.8, 2.0, 3.2) for z in (0.9, 2.0, 3.1)]
+    scene = convex_room("photometric", positions=positions, dimming=0.6)
+    layout = Layout.of(scene)
+    inputs = (layout.position, layout.rotation, layout.dimming)
+    one = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=1, device="cpu", chunks=1)
+    assert one.device_scene.features.light_selection is (luminaires >= 8)
+    cotangent = rng.uniform(0.5, 1.5, one.point_count)
+    E1, g1 = one.forward(*inputs), one.vjp(inputs, cotangent)
+    for chunks in (2, 3):
+        model = IlluminanceModel(scene, bounces=BOUNCES, samples=SAMPLES, seed=1, device="cpu", chunks=chunks)
+        assert model.chunks == chunks
+        np.testing.assert_allclose(model.forward(*inputs), E1, rtol=0, atol=CHUNK_RTOL * E1.max())
+        for _ in range(2):  # twice: the gradient arrays are zeroed between calls
+            grads = model.vjp(inputs, cotangent)
+            for name, g, reference in zip(("position", "rotation", "dimming"), grads, g1, strict=True):
+                np.testing.assert_allclose(g, reference, rtol=0, atol=CHUNK_RTOL * np.abs(reference).max(),
+                                           err_msg=f"{name}, {chunks} chunks")
