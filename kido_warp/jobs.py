@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from kido_warp.defaults import DEFAULT_BOUNCES
 from kido_warp.errors import KidoError, KidoWarning
@@ -28,6 +28,9 @@ from kido_warp.evaluation.glare import Glare
 from kido_warp.evaluation.requirements import Requirement, builtin_requirements, find_requirement, load_requirements
 from kido_warp.result import SimulationResult
 from kido_warp.scene.model import Scene
+
+if TYPE_CHECKING:  # matplotlib: imported only where outputs are made
+    from kido_warp.evaluation.outputs import ReportMaker
 
 Progress = Callable[[SimulationResult, "int | None"], None]
 """Called with the result so far and the cap on samples per point (None: the stop rule is an error or a time)."""
@@ -219,26 +222,22 @@ def simulate_scene(path: str | PathLike[str], out_dir: str | PathLike[str], opti
     power = energy(model, operating_hours=options.operating_hours)
     document = results_document(evaluation, result, scene=str(path), load_s=load_s, settings=options.settings(),
                                 glare=glare, energy=power, colour_rendering=rendering, warnings=found)
-    files = output_files(evaluation, document, title=str(path), glare=glare, model=model)
-    if options.report:
-        files = _with_report(files, document, model, evaluation, table)
+    report = _report_maker(document, model, evaluation, table) if options.report else None
+    files = output_files(evaluation, document, title=str(path), glare=glare, model=model, report=report)
     written = replace_folder(out_dir, files)
     return SceneRun(scene=str(path), evaluation=evaluation, result=result, load_s=load_s, written=written,
                     decided=decided, pending=pending, glare=glare, energy=power, colour_rendering=rendering,
                     warnings=found)
 
 
-def _with_report(files: dict[str, bytes], document: dict[str, Any], model: Scene, evaluation: Evaluation,
-                 table: dict[str, Requirement]) -> dict[str, bytes]:
-    """``files`` with the report of the run (rendered from ``document``, the future results.json) before
-    results.json, which stays last."""
+def _report_maker(document: dict[str, Any], model: Scene, evaluation: Evaluation,
+                  table: dict[str, Requirement]) -> ReportMaker:
+    """What renders the run's report (from ``document``, the future results.json) out of the PNGs' plans."""
     from kido_warp import __version__
-    from kido_warp.evaluation.outputs import RESULTS_FILE
-    from kido_warp.report import REPORT_FILE, report_pdf, run_record
+    from kido_warp.report import report_pdf, run_record
 
-    pdf = report_pdf(run_record(document, model, evaluation, table), __version__)
-    results = files.pop(RESULTS_FILE)
-    return {**files, REPORT_FILE: pdf, RESULTS_FILE: results}
+    record = run_record(document, model, evaluation, table)
+    return lambda plans: report_pdf(record, __version__, plans=plans)
 
 
 def optimize_scene(path: str | PathLike[str], out_dir: str | PathLike[str], options: SimulateOptions,

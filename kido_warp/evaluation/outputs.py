@@ -6,12 +6,14 @@ Layout of an output folder (docs/conventions.md)::
     DIR/overview.png            all surfaces and the compliance table
     DIR/surfaces/<name>.csv     i,j,x,y,z,nx,ny,nz,E_lux,stderr_lux; one row per point, world coordinates [m]
     DIR/surfaces/<name>.png     false-colour plan in room coordinates (docs/outputs.md)
+    DIR/report.pdf              with --report: the planner's report (docs/report.md), its plans those of the PNGs
     DIR/.kido-output            marker: DIR is a kido output folder (:mod:`kido_warp.output_set`)
 
 All files are made in memory first, then the whole set replaces DIR at once (:func:`kido_warp.output_set.
 replace_folder`): DIR is either the previous set or wholly the new one, also after an interrupt; files of the
 previous set that the new one lacks (other surfaces) do not survive. Where forking is safe the PNGs are drawn in
-worker processes while this one formats the CSVs (:func:`png_renderer`).
+worker processes while this one formats the CSVs and makes the report from the plans as they come
+(:func:`png_renderer`); each plan is drawn once, for its PNG and the report's page.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from kido_warp.evaluation.energy import Energy
 from kido_warp.evaluation.evaluation import Evaluation, SurfaceEvaluation
 from kido_warp.evaluation.glare import Glare
 from kido_warp.evaluation.labels import surface_labels
-from kido_warp.evaluation.plots import overview_figure, png_bytes, surface_figure
+from kido_warp.evaluation.plots import PlanPicture, overview_figure, png_bytes, render_surface
 from kido_warp.evaluation.summary import room_verdict
 from kido_warp.evaluation.verdict import COVERAGE_K, compliant
 from kido_warp.output_set import replace_folder
@@ -45,6 +47,8 @@ from kido_warp.result import SimulationResult
 from kido_warp.scene.model import Scene
 
 RESULTS_FILE = "results.json"
+REPORT_FILE = "report.pdf"
+"""The planner's report (``--report``; :mod:`kido_warp.report`)."""
 OVERVIEW_FILE = "overview.png"
 SURFACES_DIR = "surfaces"
 CSV_HEADER = "i,j,x,y,z,nx,ny,nz,E_lux,stderr_lux"
@@ -149,17 +153,26 @@ def _surface_entry(s: SurfaceEvaluation, stem: str) -> dict[str, Any]:
     }
 
 
+ReportMaker = Callable[[Iterator[PlanPicture]], bytes]
+"""Makes :data:`REPORT_FILE` from the surfaces' plans, taken in the evaluation's order as they are drawn (e.g.
+``lambda plans: kido_warp.report.report_pdf(record, version, plans=plans)``)."""
+
+
 def output_files(evaluation: Evaluation, document: Mapping[str, Any], *, plots: bool = True,
-                 title: str = "", glare: Sequence[Glare] = (), model: Scene | None = None) -> dict[str, bytes]:
+                 title: str = "", glare: Sequence[Glare] = (), model: Scene | None = None,
+                 report: ReportMaker | None = None) -> dict[str, bytes]:
     """Every output file's content keyed by its path relative to the output folder, ``results.json`` last;
-    ``model`` (the scene) gives the plans their luminaire symbols. The PNGs are drawn by :func:`render_pngs`."""
+    ``model`` (the scene) gives the plans their luminaire symbols. With ``report``, :data:`REPORT_FILE` too (just
+    before ``results.json``), made from the very plans of the PNGs (drawn once for both) while the workers draw
+    the rest (:func:`png_renderer`)."""
     labels = tuple(surface_labels([s.surface for s in evaluation.surfaces]))
     pngs = PngJob(evaluation, tuple(entry["png"] for entry in document["surfaces"]), labels, title, tuple(glare),
-                  model)
+                  model, pictures=report is not None)
     with png_renderer(pngs if plots else None) as rendered:
         csvs = {entry["csv"]: surface_csv(s).encode() for s, entry in zip(evaluation.surfaces, document["surfaces"],
                                                                            strict=True)}
-        images = rendered()
+        pdf = report(rendered.plans(len(evaluation.surfaces))) if report is not None else None
+        images = rendered.files()
     files: dict[str, bytes] = {}
     for entry in document["surfaces"]:
         files[entry["csv"]] = csvs[entry["csv"]]
@@ -167,6 +180,8 @@ def output_files(evaluation: Evaluation, document: Mapping[str, Any], *, plots: 
             files[entry["png"]] = images[entry["png"]]
     if plots:
         files[OVERVIEW_FILE] = images[OVERVIEW_FILE]
+    if pdf is not None:
+        files[REPORT_FILE] = pdf
     # allow_nan=False: a NaN would make invalid JSON; the metrics never produce one, this keeps it so.
     files[RESULTS_FILE] = (json.dumps(document, indent=2, allow_nan=False) + "\n").encode()
     return files
@@ -174,8 +189,8 @@ def output_files(evaluation: Evaluation, document: Mapping[str, Any], *, plots: 
 
 @dataclass(frozen=True)
 class PngJob:
-    """The PNGs of a run: one plan per surface (``paths`` and ``labels``, in the evaluation's order) and the
-    overview sheet."""
+    """The PNGs of a run: the overview sheet and one plan per surface (``paths`` and ``labels``, in the
+    evaluation's order), with ``pictures`` also the plans' pictures for the report."""
 
     evaluation: Evaluation
     paths: tuple[str, ...]
@@ -183,23 +198,53 @@ class PngJob:
     title: str
     glare: tuple[Glare, ...]
     model: Scene | None
+    pictures: bool = False
 
     def __len__(self) -> int:
         return len(self.paths) + 1
 
-    def render(self, index: int) -> tuple[str, bytes]:
-        """PNG ``index``: the overview for 0 (the largest, started first), else surface ``index − 1``."""
+    def render(self, index: int) -> tuple[str, PlanPicture]:
+        """Drawing ``index`` and its path: the overview for 0 (the largest, started first), else surface
+        ``index − 1``."""
         if index == 0:
-            return OVERVIEW_FILE, png_bytes(overview_figure(self.evaluation, self.title, self.glare, self.model))
+            figure = overview_figure(self.evaluation, self.title, self.glare, self.model)
+            return OVERVIEW_FILE, PlanPicture(png_bytes(figure), None, figure.dpi)
         s, label = self.evaluation.surfaces[index - 1], self.labels[index - 1]
-        return self.paths[index - 1], png_bytes(surface_figure(s, self.model, label=label))
+        return self.paths[index - 1], render_surface(s, self.model, label=label, picture=self.pictures)
+
+
+class Rendered:
+    """The drawings of a :class:`PngJob` (None: none), each drawn when first asked for, or by ``drawn(index)``
+    (e.g. the result of a worker process)."""
+
+    def __init__(self, job: PngJob | None, drawn: Callable[[int], tuple[str, PlanPicture]] | None = None) -> None:
+        self._job = job
+        self._drawn = drawn or (job.render if job is not None else None)
+        self._done: dict[int, tuple[str, PlanPicture]] = {}
+
+    def _get(self, index: int) -> tuple[str, PlanPicture]:
+        if index not in self._done:
+            assert self._drawn is not None
+            self._done[index] = self._drawn(index)
+        return self._done[index]
+
+    def plans(self, count: int) -> Iterator[PlanPicture | None]:
+        """The plans of the ``count`` surfaces in order, each as soon as it is drawn (None each without a job)."""
+        for k in range(count):
+            yield self._get(k + 1)[1] if self._job is not None else None
+
+    def files(self) -> dict[str, bytes]:
+        """Every PNG by its path (none without a job)."""
+        if self._job is None:
+            return {}
+        return {path: plan.png for path, plan in (self._get(k) for k in range(len(self._job)))}
 
 
 _JOB: PngJob | None = None
 """The job a forked worker renders from (inherited from the parent: nothing is pickled but the results)."""
 
 
-def _render(index: int) -> tuple[str, bytes]:
+def _render(index: int) -> tuple[str, PlanPicture]:
     assert _JOB is not None
     return _JOB.render(index)
 
@@ -223,23 +268,21 @@ def png_workers(count: int) -> int:
 
 
 @contextmanager
-def png_renderer(job: PngJob | None) -> Iterator[Callable[[], dict[str, bytes]]]:
-    """Start drawing ``job``'s PNGs (None: none) in forked worker processes (:func:`png_workers`) while the caller
-    does other work; the function yielded waits for them and returns them by path. Without workers they are drawn
-    when it is called. Leaving the block (also by Ctrl-C) ends the workers."""
+def png_renderer(job: PngJob | None) -> Iterator[Rendered]:
+    """Start drawing ``job``'s PNGs (None: none) in forked worker processes (:func:`png_workers`), the largest
+    first, while the caller does other work with the :class:`Rendered` yielded, which waits for each as it is
+    asked for. Without workers each is drawn when first asked for. Leaving the block (also by Ctrl-C) ends the
+    workers."""
     global _JOB
-    if job is None:
-        yield dict
-        return
-    workers = png_workers(len(job))
+    workers = png_workers(len(job)) if job is not None else 0
     if not workers:
-        yield lambda: dict(job.render(k) for k in range(len(job)))
+        yield Rendered(job)
         return
     _JOB = job
     try:
         with multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_interrupts) as pool:
-            pending = pool.map_async(_render, range(len(job)), chunksize=1)
-            yield lambda: dict(pending.get())
+            pending = [pool.apply_async(_render, (k,)) for k in range(len(job))]  # queued in order: largest first
+            yield Rendered(job, lambda k: pending[k].get())
     finally:
         _JOB = None
 

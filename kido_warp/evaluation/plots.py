@@ -22,12 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.collections import PolyCollection, QuadMesh
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import QuadMesh
 from matplotlib.figure import Figure
+from matplotlib.image import BboxImage
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
+from matplotlib.transforms import Bbox, TransformedBbox
 from numpy.typing import NDArray
+from PIL import Image
 
 from kido_warp.evaluation.checks import uniformity_check
 from kido_warp.evaluation.colormaps import ColorMapping, surface_mapping, uniformity_color
@@ -58,8 +62,10 @@ MAX_SMOOTHING_FRACTION = 0.1
 """Widest smoothing for isolux lines [standard deviation, as a fraction of the grid's smaller side]."""
 VERDICT_COLORS = {"pass": "#1b7837", "fail": "#b2182b", "uncertain": "#e08214", None: "#555555"}
 CHECK_WORDS = {"pass": "met", "fail": "not met", "uncertain": "uncertain", None: "unknown"}
-DPI = 100
-"""Resolution of the PNGs [dots per inch]."""
+DPI = 150
+"""Resolution of the PNGs [dots per inch], which are also the report's pictures of the plans (printed 1:1)."""
+PNG_COMPRESSION = 3
+"""zlib level of the PNGs: a tenth larger than the default 6, in half the time (docs/outputs.md)."""
 VALUE_FONT_PT = 7.0
 """Size of the values printed at the grid points [pt]; smaller grids get none rather than smaller digits."""
 MIN_VALUE_FONT_PT = 5.0
@@ -75,6 +81,10 @@ PNG_WIDTH_IN = 7.5
 LEFT_IN, RIGHT_IN = 0.85, 1.15  # y tick labels and label; colour bar and its labels
 BAR_GAP_IN, BAR_WIDTH_IN = 0.15, 0.18
 TITLE_IN = 1.1
+TITLE_INSET = 0.3
+"""The title block starts this fraction of LEFT_IN from the page's left edge."""
+TITLE_LINE_IN = 0.155
+"""Spacing of the title block's lines after the first [in]."""
 BOTTOM_IN = 0.55
 UNROLLED_BOTTOM_IN = 0.75  # the azimuth ticks take two lines (degrees and compass direction)
 UNIFORMITY_IN = 0.7  # the uniformity bar and its label below the plan
@@ -292,9 +302,9 @@ def _bottom_in(s: SurfaceEvaluation, geometry: PlanGeometry) -> float:
 def draw_surface_plan(figure: Figure, s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
                       rect: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)) -> SurfacePlan:
     """Draw one surface's plan page into ``rect`` (left, bottom, width, height as fractions of ``figure``): the
-    title block (:func:`title_lines`), the false-colour plan in room coordinates (:func:`draw_plan`) with its
+    title block (:func:`draw_title_block`), the false-colour plan in room coordinates (:func:`draw_plan`) with its
     colour bar, and for surfaces with a uniformity limit the uniformity bar. The layout is fixed in inches, so
-    the same call serves a PNG and a report page.
+    the same call serves a PNG and the panel of ``kido view``.
 
     Args:
         figure: The figure to draw into.
@@ -321,29 +331,76 @@ def draw_surface_plan(figure: Figure, s: SurfaceEvaluation, scene: Scene | None 
     mapping = surface_mapping_of(s)
     mesh = draw_plan(ax, s, scene, mapping=mapping)
     draw_colour_bar(figure, mapping, box(x0 + plan_w + BAR_GAP_IN, y0, BAR_WIDTH_IN, plan_h))
-    first, *others = title_lines(s, label)
-    text_x = (left + LEFT_IN * 0.3) / fw
-    figure.text(text_x, (top + TITLE_IN - 0.1) / fh, first, fontsize=12, va="top", fontweight="bold",
-                color=VERDICT_COLORS[s.verdict], gid=TITLE_GID)
-    for n, line in enumerate(others):
-        figure.text(text_x, (top + TITLE_IN - 0.4 - 0.155 * n) / fh, line, fontsize=8, va="top", gid=TITLE_GID)
+    draw_title_block(figure, s, label, left + LEFT_IN * TITLE_INSET, bottom + height)
     if uniformity is not None:
         _draw_uniformity_bar(figure, uniformity, box(x0, y0 - lower + 0.33, plan_w, 0.16))
     return SurfacePlan(ax, mesh, geometry, mapping)
+
+
+def draw_title_block(figure: Figure, s: SurfaceEvaluation, label: str | None, left: float, top: float) -> None:
+    """The title block of a surface's plan (:func:`title_lines`) with its left edge at ``left`` and its top at
+    ``top`` [in from the figure's lower left corner]; it takes :data:`TITLE_IN` of height."""
+    fw, fh = figure.get_size_inches()
+    first, *others = title_lines(s, label)
+    figure.text(left / fw, (top - 0.1) / fh, first, fontsize=12, va="top", fontweight="bold",
+                color=VERDICT_COLORS[s.verdict], gid=TITLE_GID)
+    for n, line in enumerate(others):
+        figure.text(left / fw, (top - 0.4 - TITLE_LINE_IN * n) / fh, line, fontsize=8, va="top", gid=TITLE_GID)
+
+
+def picture_top_in(s: SurfaceEvaluation) -> float:
+    """How far below the top of a surface's plan page its title block ends [in]: the report's picture of the page
+    starts there (with what reaches above the plan: its top tick label, luminaire names on its edge)."""
+    return 0.4 + TITLE_LINE_IN * (len(title_lines(s)) - 2) + 0.14  # the last line's top, and 8 pt of text
+
+
+@dataclass(frozen=True)
+class PlanPicture:
+    """A surface's plan page drawn once (:func:`render_surface`), for its PNG and the report's page.
+
+    Attributes:
+        png: The PNG file (the whole page, title block included).
+        picture: The page below its title block (:func:`picture_top_in`: the plan, its colour bar and the
+            uniformity bar) as RGB [H, W, 3], for the report, which writes the title block as text of its own; None
+            where not asked for.
+        dpi: The resolution of both [dots per inch].
+    """
+
+    png: bytes
+    picture: NDArray[np.uint8] | None
+    dpi: float
+
+    @property
+    def picture_in(self) -> tuple[float, float]:
+        """Width and height of :attr:`picture` [in] (0 × 0 without one)."""
+        h, w = self.picture.shape[:2] if self.picture is not None else (0, 0)
+        return w / self.dpi, h / self.dpi
+
+
+def render_surface(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
+                   picture: bool = True, dpi: float = DPI) -> PlanPicture:
+    """Draw a surface's plan page (:func:`surface_figure`) once, rasterised at ``dpi``: its PNG and, with
+    ``picture``, the part below the title block for the report."""
+    canvas = FigureCanvasAgg(surface_figure(s, scene, label=label, dpi=dpi))
+    canvas.draw()
+    rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+    below = np.ascontiguousarray(rgb[round(picture_top_in(s) * dpi):]) if picture else None
+    return PlanPicture(encode_png(rgb, dpi), below, dpi)
 
 
 def draw_colour_bar(figure: Figure, mapping: ColorMapping, rect: tuple[float, float, float, float], *,
                     fontsize: float = 8.0, label: bool = True) -> None:
     """A vertical colour bar of ``mapping`` in ``rect`` (figure fractions): one band per entry of its colour
     table, placed by its norm (so the workspace map's hard breaks and a raised top show as they map), ticked at
-    ``mapping.ticks``. Drawn as figure artists, not an Axes (no tick machinery: a fraction of the time)."""
+    ``mapping.ticks``. Drawn as figure artists, not an Axes (no tick machinery: a fraction of the time); the bands
+    are one image of the colour table (one pixel row per entry, drawn unresampled), not a polygon each: in a PDF
+    hundreds of polygons cost more than the rest of a plan."""
     left, bottom, width, height = rect
     n = mapping.cmap.N
-    edges = bottom + height * np.linspace(0.0, 1.0, n + 1)
-    bands = [((left, lo), (left + width, lo), (left + width, hi), (left, hi)) for lo, hi in
-             zip(edges[:-1], edges[1:], strict=True)]
-    figure.add_artist(PolyCollection(bands, facecolors=mapping.cmap(np.arange(n)), edgecolors="face",
-                                     linewidths=0.2, transform=figure.transFigure))
+    box = TransformedBbox(Bbox.from_bounds(left, bottom, width, height), figure.transFigure)
+    bands = BboxImage(box, interpolation="none", origin="lower")
+    bands.set_data(mapping.cmap(np.arange(n))[:, None, :])  # entry k at rows k (bottom) … : norm position k / n
+    figure.add_artist(bands)
     figure.add_artist(Rectangle((left, bottom), width, height, transform=figure.transFigure, fill=False,
                                 linewidth=0.8))
     tick_w = 0.25 * width
@@ -375,9 +432,10 @@ def _draw_uniformity_bar(figure: Figure, check: Check, rect: tuple[float, float,
                 fontsize=8, va="bottom")
 
 
-def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None) -> Figure:
+def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
+                   dpi: float = DPI) -> Figure:
     """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`."""
-    figure = Figure(figsize=surface_figure_size(s), dpi=DPI)
+    figure = Figure(figsize=surface_figure_size(s), dpi=dpi)
     draw_surface_plan(figure, s, scene, label=label)
     return figure
 
@@ -444,7 +502,14 @@ def _draw_table(figure: Figure, evaluation: Evaluation, labels: Sequence[str],
 
 
 def png_bytes(figure: Figure) -> bytes:
-    """The figure encoded as PNG."""
+    """The figure encoded as PNG, at its own resolution (:func:`encode_png`)."""
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], figure.dpi)
+
+
+def encode_png(rgb: NDArray[np.uint8], dpi: float) -> bytes:
+    """An RGB image [H, W, 3] as a PNG file that states its resolution; zlib level :data:`PNG_COMPRESSION`."""
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png")
+    Image.fromarray(rgb).save(buffer, format="png", compress_level=PNG_COMPRESSION, dpi=(dpi, dpi))
     return buffer.getvalue()

@@ -14,12 +14,24 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.backend_bases import RendererBase
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from numpy.typing import NDArray
 
 from kido_warp.evaluation.labels import surface_labels
-from kido_warp.evaluation.plots import LEFT_IN, VERDICT_COLORS, draw_surface_plan, surface_figure_size
+from kido_warp.evaluation.plots import (
+    DPI,
+    LEFT_IN,
+    TITLE_INSET,
+    VERDICT_COLORS,
+    PlanPicture,
+    draw_title_block,
+    picture_top_in,
+    render_surface,
+)
 from kido_warp.report.plan import CUT_HEIGHT_M, draw_observers, draw_room, draw_scale_bar, draw_surfaces
 from kido_warp.report.record import RunRecord
 from kido_warp.report.tables import (
@@ -48,10 +60,8 @@ ROW_HEIGHT = 0.018
 CHAR_EM = 0.55
 """Average character width of the page font (DejaVu Sans) [em], for wrapping."""
 LINE_SPACING = 1.45
-SURFACE_TOP, SURFACE_BOTTOM = 0.935, 0.06
-"""Where a surface page's plan may lie [fractions of the page height]."""
-TITLE_INSET = 0.3
-"""Where draw_surface_plan starts its title block: this fraction of its left margin (plots.LEFT_IN) inside."""
+SURFACE_TOP = 0.935
+"""Top of a surface page's title block [fraction of the page height]; its plan (at most 7.9 in high) follows."""
 VERDICT_WORDS = {"pass": "PASS", "fail": "FAIL", "uncertain": "UNCERTAIN", None: "NO REQUIREMENT"}
 
 
@@ -63,7 +73,7 @@ def project_name(record: RunRecord) -> str:
 
 
 def _page(title: str, record: RunRecord) -> Figure:
-    figure = Figure(figsize=A4_IN)
+    figure = Figure(figsize=A4_IN, dpi=DPI)  # images (the plans' pictures) are resampled to this: theirs, 1:1
     figure.text(MARGIN, 0.965, title, fontsize=15, fontweight="bold", va="top")
     figure.text(1 - MARGIN, 0.965, project_name(record), fontsize=9, ha="right", va="top", color="#555555")
     figure.add_artist(_rule(figure, 0.945))
@@ -224,15 +234,42 @@ def compliance_pages(record: RunRecord) -> list[Figure]:
     return pages
 
 
-def surface_page(record: RunRecord, index: int, label: str) -> Figure:
-    """One measuring surface: its false-colour plan in room coordinates with title block, statistics, checks
-    and value grid, drawn by :func:`kido_warp.evaluation.plots.draw_surface_plan` (the PNG's picture) at the
-    PNG's height (or the page's, if less) below the page header."""
+def surface_page(record: RunRecord, index: int, label: str, plan: PlanPicture | None = None) -> Figure:
+    """One measuring surface below the page header: its title block (statistics and checks, as text) over the
+    picture of its plan, the plan page of its PNG (:func:`kido_warp.evaluation.plots.render_surface`: drawn once
+    for both), printed at its own size (1:1) at :data:`kido_warp.evaluation.plots.DPI`.
+
+    Args:
+        record: The run.
+        index: Which surface.
+        label: Its name.
+        plan: Its plan as the PNG outputs drew it (None: drawn here, for the report alone).
+    """
     count = len(record.evaluation.surfaces)
     figure = _page(f"Measuring surface {index + 1} of {count}", record)
     s = record.evaluation.surfaces[index]
-    height = min(surface_figure_size(s)[1] / A4_IN[1], SURFACE_TOP - SURFACE_BOTTOM)
-    left = MARGIN - TITLE_INSET * LEFT_IN / A4_IN[0]  # the title block then starts at the page margin
-    draw_surface_plan(figure, s, record.scene, label=label,
-                      rect=(left, SURFACE_TOP - height, 1.0 - MARGIN / 2 - left, height))
+    plan = plan if plan is not None and plan.picture is not None else render_surface(s, record.scene, label=label)
+    left, top = MARGIN * A4_IN[0], SURFACE_TOP * A4_IN[1]  # [in]
+    draw_title_block(figure, s, label, left, top)
+    width, height = plan.picture_in
+    figure.set_dpi(plan.dpi)
+    figure.add_artist(Picture(plan.picture, (left - TITLE_INSET * LEFT_IN, top - picture_top_in(s) - height)))
     return figure
+
+
+class Picture(Artist):
+    """An RGB image [H, W, 3] with its lower left corner at ``corner`` [in], one pixel per dot of the figure's
+    resolution, handed to the renderer as it is: matplotlib's image artists would resample and convert it first,
+    which took 3× as long as writing it into the PDF."""
+
+    def __init__(self, rgb: NDArray[np.uint8], corner: tuple[float, float]) -> None:
+        super().__init__()
+        opaque = np.full((*rgb.shape[:2], 1), 255, dtype=np.uint8)
+        self._rgba = np.concatenate([rgb, opaque], axis=2)[::-1]  # renderers take rows bottom-up
+        self._corner = corner
+
+    def draw(self, renderer: RendererBase) -> None:
+        gc = renderer.new_gc()
+        x, y = self.get_figure(root=True).dpi_scale_trans.transform(self._corner)
+        renderer.draw_image(gc, x, y, self._rgba)
+        gc.restore()

@@ -71,16 +71,13 @@ def timed(fn: Callable[[], object], repeat: int) -> tuple[float, float, float]:
     return min(times), statistics.median(times), min(cpu)
 
 
-def report_maker(model, evaluation, document) -> Callable[[], bytes] | None:
-    """A function that renders report.pdf, or None where the report module is not there (or cannot)."""
-    try:
-        from kido_warp import __version__
-        from kido_warp.evaluation.requirements import builtin_requirements
-        from kido_warp.report import report_pdf, run_record
-    except ImportError:
-        return None
-    record = run_record(document, model, evaluation, builtin_requirements())
-    return lambda: report_pdf(record, __version__)
+def report_maker(model, evaluation, document):
+    """What ``kido simulate --report`` hands :func:`~kido_warp.evaluation.outputs.output_files` to make report.pdf
+    (``kido_warp.jobs._report_maker``)."""
+    from kido_warp.evaluation.requirements import builtin_requirements
+    from kido_warp.jobs import _report_maker
+
+    return _report_maker(document, model, evaluation, builtin_requirements())
 
 
 def main() -> None:
@@ -95,39 +92,39 @@ def main() -> None:
     wp.config.quiet = True
     from kido_warp.evaluation.labels import surface_labels
     from kido_warp.evaluation.outputs import output_files, png_workers, surface_csv
-    from kido_warp.evaluation.plots import overview_figure, png_bytes, surface_figure
+    from kido_warp.evaluation.plots import overview_figure, png_bytes, render_surface
     from kido_warp.output_set import replace_folder
 
     path, model, evaluation, glare, document = setup(args.scene)
     labels = surface_labels([s.surface for s in evaluation.surfaces])
     surfaces = list(zip(evaluation.surfaces, labels, strict=True))
-    kinds: dict[str, Callable[[], object]] = {
+    report = report_maker(model, evaluation, document)
+    kinds: dict[str, Callable[[], object]] = {  # each alone, in this process
         "results.json": lambda: json.dumps(document, indent=2, allow_nan=False),
         f"{len(surfaces)} CSVs": lambda: [surface_csv(s) for s, _ in surfaces],
-        f"{len(surfaces)} surface PNGs": lambda: [png_bytes(surface_figure(s, model, label=label))
+        f"{len(surfaces)} surface PNGs": lambda: [render_surface(s, model, label=label, picture=False)
                                                   for s, label in surfaces],
         "overview.png": lambda: png_bytes(overview_figure(evaluation, str(path), glare, model)),
+        "report.pdf, own plans": lambda: report(iter([None] * len(surfaces))),
+        "report.pdf, given plans": lambda: report(iter(plans)),
     }
-    pdf = report_maker(model, evaluation, document)
-    if pdf is not None:
-        kinds["report.pdf"] = pdf
+    plans = [render_surface(s, model, label=label) for s, label in surfaces]
 
-    def all_files() -> dict[str, bytes]:
-        files = output_files(evaluation, document, title=str(path), glare=glare, model=model)
-        return {**files, "report.pdf": pdf()} if pdf is not None else files
+    def all_files() -> dict[str, bytes]:  # kido simulate --report's output step (kido_warp.jobs.simulate_scene)
+        return output_files(evaluation, document, title=str(path), glare=glare, model=model, report=report)
 
     for fn in (*kinds.values(), all_files):  # warm: fonts, colour maps, imports
         fn()
     print(f"{args.scene}: {len(surfaces)} surfaces, {sum(s.surface.point_count for s, _ in surfaces)} points; "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; best / median of {args.repeat}")
-    print(f"  {'':<22} {'wall best':>9}   {'median':>6}   {'CPU':>6}")
+    print(f"  {'':<24} {'wall best':>9}   {'median':>6}   {'CPU':>6}")
     for name, fn in kinds.items():
         best, median, cpu = timed(fn, args.repeat)
-        print(f"  {name:<22} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s")
+        print(f"  {name:<24} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s")
     with tempfile.TemporaryDirectory() as folder:
         best, median, cpu = timed(lambda: replace_folder(Path(folder) / "out", all_files()), args.repeat)
-    print(f"  {'all, written':<22} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s   (PNGs in {png_workers(14)} worker "
-          f"processes; load average {os.getloadavg()[0]:.2f})")
+    print(f"  {'all, written':<24} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s   (in {png_workers(len(surfaces) + 1)}"
+          f" worker processes and this one; load average {os.getloadavg()[0]:.2f})")
     profile = cProfile.Profile()
     profile.runcall(all_files)
     text = io.StringIO()
