@@ -14,7 +14,11 @@ keeps the luminaires' footprints apart:
    count, only for a grid whose illuminance can comply): with E(d) = d·E(1) and σ(d) = d·σ(1), the uniform
    dimming that just meets every average at its verdict's ±2σ is d = max limit / (value − 2σ) over the average
    checks; the uniformities do not change with d, and UGR(d) = UGR(1) + 8·log₁₀ d (CIE 117: L² ∝ d², L_b ∝ d).
-   A grid can comply if d ≤ 1 and every other check passes at d.
+   A grid can comply if d ≤ 1 and every other check passes at d. A grid whose direct light on the task areas is
+   no more uniform (worst U_o relative to its limit, from step 1) than that of an estimated grid of the product
+   that failed a uniformity is not estimated: indirect light evens the field out by much the same share on every
+   grid of a product, so it would fail too (a screen, not a bound: the open plan's comets on 4 × N grids, desk
+   U_o 0.42–0.46, would otherwise take every short run before the 10 × 6 grid is reached).
 
 The grids are estimates, not verdicts: the caller verifies (``kido simulate``'s run of the grid at d plus a
 margin: tests/benchmarks/bench_inverse_design.py; the catalogue search: ``search``).
@@ -68,6 +72,9 @@ class Grid:
             estimated; see ``reason``).
         reason: Why it cannot comply (None when it can, or when not estimated).
         share: Indirect share of the task areas' average (from the short run).
+        u_direct: The direct light's worst uniformity on the task areas relative to its limit (min U_o/U_o,limit
+            over their uniformity checks; inf without one).
+        uniformity_failed: Whether the short run failed a uniformity (which no dimming changes).
     """
 
     product: str
@@ -78,6 +85,8 @@ class Grid:
     dimming: float | None = None
     reason: str | None = None
     share: float | None = None
+    u_direct: float = math.inf
+    uniformity_failed: bool = False
 
     @property
     def count(self) -> int:
@@ -101,7 +110,8 @@ class GridSearch:
 
     Attributes:
         best: Grids that can comply by their estimate, best first (at most ``keep``).
-        screened: Grids screened by direct light; estimated: grids given a short indirect run.
+        screened: Grids screened by direct light; estimated: grids given a short indirect run; skipped: grids
+            not estimated for their direct light's uniformity.
         failures: Why estimated grids cannot comply, e.g. "4 × 2: needs dimming 1.02 > 1" (the first five).
         time_s: Wall time [s].
     """
@@ -109,6 +119,7 @@ class GridSearch:
     best: list[Grid]
     screened: int
     estimated: int
+    skipped: int
     failures: list[str] = field(default_factory=list)
     shares: list[float] = field(default_factory=list)
     time_s: float = 0.0
@@ -209,8 +220,12 @@ class _Runner:
 
         model = grid_scene(self.tasks, product, nx, nz)
         result = Simulation(model, bounces=0, device=self.device).run(samples=0)
-        return Grid(product.name, nx, nz, average_dimming(self._evaluate(model, result), k=0.0),
-                    nx * nz * (product.watts if product.watts is not None else math.nan))
+        evaluation = self._evaluate(model, result)
+        ratios = [c.value / c.limit for s in evaluation.surfaces for c in s.checks
+                  if c.required and c.limit and c.rule.metric != AVERAGE and c.rule.direction == "min"]
+        watts = product.watts if product.watts is not None else math.nan
+        return Grid(product.name, nx, nz, average_dimming(evaluation, k=0.0), nx * nz * watts,
+                    u_direct=min(ratios, default=math.inf))
 
     def estimate(self, grid: Grid, product: Product) -> Grid:
         """Step 2: a short indirect run at full output, then the UGR if the illuminance can comply."""
@@ -220,7 +235,9 @@ class _Runner:
         model = grid_scene(self.coarse, product, grid.nx, grid.nz)
         simulation = Simulation(model, device=self.device, seed=self.seed)
         result = simulation.run(samples=self.samples)
-        grid.dimming, grid.reason = illuminance_dimming(self._evaluate(model, result))
+        evaluation = self._evaluate(model, result)
+        grid.uniformity_failed = uniformity_reason(evaluation) is not None
+        grid.dimming, grid.reason = illuminance_dimming(evaluation)
         if grid.dimming is not None:
             glare = simulate_glare(model, self.requirements, task=self.task, device=simulation.device,
                                    samples=GLARE_SAMPLES, seed=self.seed, device_scene=simulation.device_scene)
@@ -262,13 +279,16 @@ def best_grids(scene: Scene, product: Product, *, counts: tuple[int, int] | None
     counts = counts or lumen_method_counts(scene, product, task, requirements)
     grids = [runner.screen(product, nx, nz) for nx, nz in shapes(scene, product, counts)]
     best: list[Grid] = []
-    estimated, share = 0, MAX_INDIRECT_SHARE
+    estimated, skipped, share = 0, 0, MAX_INDIRECT_SHARE
     for grid in sorted(grids, key=lambda g: _key(g, by_cost, g.d_direct)):
         bound = grid.d_direct * (1 - share)
         if bound > 1:
             continue  # even the largest indirect share leaves it short at full output
         if len(best) >= keep and _key(grid, by_cost, bound) >= _key(best[-1], by_cost, best[-1].dimming):
             break  # no later grid can beat the kept ones
+        if grid.u_direct <= max((g.u_direct for g in grids if g.uniformity_failed), default=-math.inf):
+            skipped += 1
+            continue
         if max_estimates is not None and estimated >= max_estimates:
             break
         runner.estimate(grid, product)
@@ -276,6 +296,6 @@ def best_grids(scene: Scene, product: Product, *, counts: tuple[int, int] | None
         share = min(MAX_INDIRECT_SHARE, max(g.share for g in grids if g.share is not None) + SHARE_SLACK)
         if grid.dimming is not None:
             best = sorted([*best, grid], key=lambda g: _key(g, by_cost, g.dimming))[:keep]
-    return GridSearch(best, len(grids), estimated,
+    return GridSearch(best, len(grids), estimated, skipped,
                       [f"{g.nx} × {g.nz}: {g.reason}" for g in grids if g.reason][:5],
                       [g.share for g in grids if g.share is not None], time.perf_counter() - begin)

@@ -154,7 +154,8 @@ class ProductResult:
                     "best": None if best_grid is None else {
                         "nx": best_grid.nx, "nz": best_grid.nz, "count": best_grid.count,
                         "dimming": best_grid.dimming, "power_W": best_grid.power_W},
-                    "screened": grids.screened, "estimated": grids.estimated, "failures": grids.failures,
+                    "screened": grids.screened, "estimated": grids.estimated, "skipped": grids.skipped,
+                    "failures": grids.failures,
                     "time_s": grids.time_s},
                 "tried": [t.document() for t in self.trials]}
 

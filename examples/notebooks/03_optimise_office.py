@@ -171,50 +171,70 @@ ax_plan.set(xlim=(lo[0], hi[0]), ylim=(lo[2], hi[2]), xlabel="x [m]", ylabel="z 
 ax_plan.legend(fontsize=7)
 
 # %% [markdown]
-# ## Which product, how many: the catalogue search with `--objective power`
+# ## Which product, how many: the catalogue search with `--objective power` and `cost`
 #
 # A planner's question is rather: which product, how many luminaires, where and at what dimming, so that the
-# task is met at the lowest installed power? `search_catalogue` replaces the office's luminaires by N of each
-# catalogue product (a regular grid at the mounting height, the comets' orientation and maintenance factor),
-# finds per product the smallest compliant N (doubling from the lumen method's count, then bisection), with
-# the optimiser inside for positions and dimming (power objective: the energy term weighed by wattage, and the
-# exact uniform dimming trim), and judges every count by its fresh verification. The catalogue is a TOML file
-# here: the bundled comet (its file states 314 W) and the bundled Lambertian panel, whose file states no
-# wattage, at an assumed 30 W (the TOML's `watts` overrides the file).
+# task is met at the lowest installed power (or price)? `search_catalogue` replaces the office's luminaires by
+# N of each catalogue product (at the mounting height, the comets' orientation and maintenance factor): first
+# the best regular grid of each product by estimate (what a planner lays out by hand: `optimize/grids.py`),
+# then the optimiser from that grid (the warm start) for positions and dimming (power objective: the energy
+# term weighed by wattage, and the exact uniform dimming trim), every answer judged by its fresh verification;
+# when no grid can comply, the count search (doubling from the lumen method's count, then bisection). The
+# catalogue is a TOML file here: the bundled comet (its file states 314 W) and the bundled Lambertian panel,
+# whose file states no wattage, at an assumed 30 W (the TOML's `watts` overrides the file), with prices for
+# `objective="cost"` (the lowest installed price, then power).
 
 # %%
 folder = Path(tempfile.mkdtemp())
 (folder / "catalogue.toml").write_text(
-    f'[[product]]\nfile = "{SCENES_DIR / "luminaires" / "comet.ies"}"\n\n'
-    f'[[product]]\nfile = "{SCENES_DIR / "luminaires" / "lambertian_1000cd.ies"}"\nname = "panel"\nwatts = 30\n')
+    f'[[product]]\nfile = "{SCENES_DIR / "luminaires" / "comet.ies"}"\nprice = 120\n\n'
+    f'[[product]]\nfile = "{SCENES_DIR / "luminaires" / "lambertian_1000cd.ies"}"\nname = "panel"\nwatts = 30\n'
+    'price = 45\n')
 products = load_catalogue(folder / "catalogue.toml")
-tried = []
-begin = time.perf_counter()
-try:
-    search = search_catalogue(office, "34.2", products, objective="power", device="cpu", resolution=GRID,
-                              samples=SAMPLES, verify_samples=VERIFY_SAMPLES, max_steps=STEPS,
-                              counts=(2, 3) if QUICK else None, on_trial=lambda p, t: tried.append((p.name, t)))
-except KidoError as error:  # a quick run's few steps may leave every count short: the search says so
-    search, failure = None, str(error)
-search_s = time.perf_counter() - begin
-for name, t in tried:
-    print(f"{name} × {t.count}: " + (f"complies, {t.power_W:.0f} W in use" if t.compliant else f"fails: {t.reason}"))
-if search is not None:
-    chosen = search.trial
-    print(f"chosen: {search.count} × {search.product.name}, {chosen.power_W:.0f} W in use of {chosen.installed_W:.0f} "
-          f"W installed ({search_s:.1f} s); the office's three comets at 0.3: {3 * 314 * 0.3:.0f} W in use")
-else:
-    print(f"{failure} ({search_s:.1f} s)")
+
+
+def catalogue_search(objective: str) -> tuple[object, str, list, list]:
+    """The search for ``objective``: (its CatalogueSolution or None, the failure, the trials, the grid searches)."""
+    tried, grids, failure = [], [], ""
+    begin = time.perf_counter()
+    try:
+        found = search_catalogue(office, "34.2", products, objective=objective, device="cpu", resolution=GRID,
+                                 samples=SAMPLES, verify_samples=VERIFY_SAMPLES, max_steps=STEPS,
+                                 counts=(2, 3) if QUICK else None, on_trial=lambda p, t: tried.append((p.name, t)),
+                                 on_grids=lambda p, g: grids.append((p.name, g)))
+    except KidoError as error:  # a quick run's few steps may leave every count short: the search says so
+        found, failure = None, str(error)
+    for name, g in grids:
+        print(f"{name}: " + (f"best regular grid {g.best[0].label} at dimming {g.best[0].dimming:.3f}" if g.best else
+                             f"no regular grid can comply ({'; '.join(g.failures[:1]) or 'none fits'})"))
+    for name, t in tried:
+        print(f"{name} × {t.count}: " + (f"complies, {t.power_W:.0f} W in use" if t.compliant else f"fails: {t.reason}")
+              + f" ({t.layout}, from the {t.start})")
+    if found is not None:
+        chosen = found.trial
+        print(f"{objective}: {found.count} × {found.product.name}, {chosen.power_W:.0f} W in use of "
+              f"{chosen.installed_W:.0f} W installed, price {chosen.price:g} ({time.perf_counter() - begin:.1f} s)")
+    else:
+        print(f"{objective}: {failure} ({time.perf_counter() - begin:.1f} s)")
+    return found, failure, tried, grids
+
+
+search, failure, tried, grids = catalogue_search("power")
+print(f"the office's three comets at 0.3: {3 * 314 * 0.3:.0f} W in use")
+cheapest, cheapest_failure, _, _ = catalogue_search("cost")
 
 # %% tags=["test"]
-assert {name for name, _ in tried} == {p.name for p in products}  # every product searched
-if search is None:
-    assert QUICK and all(f"{p.name} × " in failure for p in products)  # each product's largest count's failure
-else:
-    assert search.solution.scene.luminaires[0].photometry is search.product.photometry
-    assert search.trial.compliant and search.solution.verification.verdict == "pass"
+assert [name for name, _ in grids] == [p.name for p in products]  # every product's grids searched
+for found, why in ((search, failure), (cheapest, cheapest_failure)):
+    if found is None:
+        assert QUICK and all(f"{p.name} × " in why for p in products)  # each product's largest count's failure
+    else:
+        assert found.solution.scene.luminaires[0].photometry is found.product.photometry
+        assert found.trial.compliant and found.solution.verification.verdict == "pass"
+if cheapest is not None and search is not None:
+    assert cheapest.trial.price <= search.trial.price
 if not QUICK:
-    assert search is not None
+    assert search is not None and cheapest is not None
 assert problem.loss(theta_bfgs) < problem.loss(theta0)
 assert problem.loss(theta_lm) < problem.loss(theta0)
 assert torch_history[-1] < torch_history[0]

@@ -254,7 +254,8 @@ def _grids_printer(console: Console) -> Callable[[Product, GridSearch], None]:
         outcome = (f"best regular grid {best.nx} × {best.nz} at dimming {best.dimming:.3f}" if best else
                    f"no regular grid can comply ({'; '.join(grids.failures[:2]) or 'none fits'})")
         console.print(f"[bold]{product.name}[/bold]: {outcome} ({grids.screened} grids screened, {grids.estimated} "
-                      f"estimated, {grids.time_s:.1f} s)", highlight=False, soft_wrap=True)
+                      f"estimated, {grids.skipped} skipped for their direct uniformity, {grids.time_s:.1f} s)",
+                      highlight=False, soft_wrap=True)
 
     return report
 
