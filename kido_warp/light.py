@@ -65,8 +65,8 @@ class LightEvaluator:
         self.scene = device_scene
         self.features = device_scene.features
         self.bounces, self.seed, self.options = int(bounces), int(seed), options
-        cpu = wp.get_device(device_scene.device).is_cpu
-        self._chunks = (max(1, int(chunks)) if chunks is not None else os.cpu_count() or 1) if cpu else 1
+        self._cpu = wp.get_device(device_scene.device).is_cpu
+        self._chunks = (max(1, int(chunks)) if chunks is not None else os.cpu_count() or 1) if self._cpu else 1
         self.tiles = ReuseTiles(device_scene, options.tile_size) if self.indirect else None
         self._direct = make_direct_kernel(self.features)
 
@@ -104,12 +104,14 @@ class LightEvaluator:
         return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
 
     def in_parallel(self, tasks: list[Callable[[], None]]) -> None:
-        """Run the tasks, concurrently on the CPU (``wp.launch`` releases the GIL); returns when they are done.
+        """Run the tasks, concurrently on the CPU (``wp.launch`` releases the GIL; one after another elsewhere);
+        returns when they are done.
 
         Concurrent tasks must not share an output (CPU atomics are a plain read-modify-write). CUDA launches are
-        asynchronous: the device is synchronised so that timings measure the work itself.
+        asynchronous (the tasks' launches queue back to back): the device is synchronised once at the end, so that
+        timings measure the work itself.
         """
-        if len(tasks) <= 1:
+        if len(tasks) <= 1 or not self._cpu:
             for task in tasks:
                 task()
         else:

@@ -20,8 +20,12 @@ import numpy as np
 from kido_warp.optimize.warp_grad import HostFunction
 
 
-def jax_function(host: HostFunction) -> Callable[..., Any]:
+def jax_function(host: HostFunction, *, batched: bool = False) -> Callable[..., Any]:
     """``host`` as a JAX function of float32 arrays with a custom VJP (one Warp backward pass per cotangent).
+
+    ``batched``: under ``jax.vmap`` the host is called once with the whole batch (``vmap_method="expand_dims"``: a
+    leading batch axis on every input, size 1 where unbatched; ``problem.StackedProblems``) instead of once per
+    member; ``host.output_size`` is then one member's.
 
     Example::
 
@@ -33,6 +37,7 @@ def jax_function(host: HostFunction) -> Callable[..., Any]:
     import jax.numpy as jnp
 
     out_struct = jax.ShapeDtypeStruct((host.output_size,), jnp.float32)
+    vmap_method = "expand_dims" if batched else "sequential"
 
     def forward_host(*inputs: np.ndarray) -> np.ndarray:
         return np.asarray(host.forward(*(np.asarray(x, dtype=np.float64) for x in inputs)), dtype=np.float32)
@@ -44,14 +49,14 @@ def jax_function(host: HostFunction) -> Callable[..., Any]:
 
     @jax.custom_vjp
     def function(*inputs):
-        return jax.pure_callback(forward_host, out_struct, *inputs, vmap_method="sequential")
+        return jax.pure_callback(forward_host, out_struct, *inputs, vmap_method=vmap_method)
 
     def function_fwd(*inputs):
         return function(*inputs), inputs
 
     def function_bwd(inputs, cotangent):
         structs = tuple(jax.ShapeDtypeStruct(jnp.shape(x), jnp.float32) for x in inputs)
-        return jax.pure_callback(vjp_host, structs, *inputs, cotangent, vmap_method="sequential")
+        return jax.pure_callback(vjp_host, structs, *inputs, cotangent, vmap_method=vmap_method)
 
     function.defvjp(function_fwd, function_bwd)
     return function

@@ -20,7 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from kido_warp.optimize.objective import Objective
 from kido_warp.optimize.params import Layout, LayoutSpace
-from kido_warp.optimize.warp_grad import IlluminanceModel
+from kido_warp.optimize.warp_grad import IlluminanceModel, forward_together
+from kido_warp.optimize.warp_grad import vjp_together as warp_vjp_together
 
 
 class GlareConstraint(Protocol):
@@ -120,23 +121,89 @@ class LayoutProblem:
 
     def vjp(self, inputs: tuple[ArrayLike], cotangent: ArrayLike) -> tuple[NDArray[np.float64]]:
         """(Σₖ cₖ ∂rₖ/∂θ,) for a cotangent c [K] at θ = inputs[0]."""
-        (theta,) = inputs
+        return (vjp_together([self], [inputs[0]], [cotangent])[0],)
+
+    def _host_adjoint(self, theta: ArrayLike, cotangent: ArrayLike
+                      ) -> tuple[Layout, NDArray[np.float64], list[NDArray[np.float64]]]:
+        """The parts of the VJP on the host: (layout, cotangent of E [per point], the layout's direct share
+        [∂/∂position, ∂/∂rotation, ∂/∂dimming] from the objective and the glare residual)."""
         layout, E, _ = self.evaluate(theta)
         c = np.asarray(cotangent, dtype=np.float64).reshape(self.output_size)
         k = self.objective.size
         adj_E, adj_position, adj_dimming = self.objective.vjp(E, layout.position, layout.dimming, c[:k])
-        adj_rotation = np.zeros_like(layout.rotation)
+        direct = [adj_position, np.zeros_like(layout.rotation), adj_dimming]
         glare_grads = self._glare_grads.get(np.asarray(theta, dtype=np.float64).reshape(self.size).tobytes(), ())
         if glare_grads and c[k] != 0:
-            gp, gq, gd = (c[k] * a for a in glare_grads)
-            adj_position, adj_rotation, adj_dimming = adj_position + gp, adj_rotation + gq, adj_dimming + gd
-        if np.any(adj_E != 0):
-            gp, gq, gd = self.model.vjp((layout.position, layout.rotation, layout.dimming), adj_E)
-            self.backward_passes += 1
-            adj_position, adj_rotation, adj_dimming = adj_position + gp, adj_rotation + gq, adj_dimming + gd
-        return (self.space.pullback(theta, adj_position, adj_rotation, adj_dimming),)
+            direct = [a + c[k] * g for a, g in zip(direct, glare_grads, strict=True)]
+        return layout, adj_E, direct
 
     def value_and_grad(self, theta: ArrayLike) -> tuple[float, NDArray[np.float64]]:
         """J(θ) and dJ/dθ = (∂r/∂θ)ᵀ r."""
         r = self.evaluate(theta)[2]
         return 0.5 * float(r @ r), self.vjp((theta,), r)[0]
+
+
+def evaluate_together(problems: list[LayoutProblem], thetas: list[ArrayLike]) -> list[NDArray[np.float64]]:
+    """Each problem's residuals r(θ) [K] at its θ, the illuminance of every problem not cached at its θ evaluated
+    together (``warp_grad.forward_together``: one batch of launches). Distinct problems (each its own model)."""
+    misses = [(p, p.space.layout(np.asarray(t, dtype=np.float64).reshape(p.size))) for p, t in
+              zip(problems, thetas, strict=True) if np.asarray(t, dtype=np.float64).tobytes() not in p._cache]
+    if misses:
+        forward_together([p.model for p, _ in misses], [(x.position, x.rotation, x.dimming) for _, x in misses])
+    return [p.forward(t) for p, t in zip(problems, thetas, strict=True)]
+
+
+def vjp_together(problems: list[LayoutProblem], thetas: list[ArrayLike], cotangents: list[ArrayLike]
+                 ) -> list[NDArray[np.float64]]:
+    """Each problem's Σₖ cₖ ∂rₖ/∂θ [n] at its θ and cotangent c [K], the Warp backward passes of every problem run
+    together (``warp_grad.vjp_together``)."""
+    evaluate_together(problems, thetas)
+    parts = [p._host_adjoint(t, c) for p, t, c in zip(problems, thetas, cotangents, strict=True)]
+    lit = [k for k, (_, adj_E, _) in enumerate(parts) if np.any(adj_E != 0)]
+    grads = warp_vjp_together([problems[k].model for k in lit],
+                              [(parts[k][0].position, parts[k][0].rotation, parts[k][0].dimming) for k in lit],
+                              [parts[k][1] for k in lit])
+    out = []
+    for k, (p, t, (_, _, direct)) in enumerate(zip(problems, thetas, parts, strict=True)):
+        if k in lit:
+            p.backward_passes += 1
+            direct = [a + g for a, g in zip(direct, grads[lit.index(k)], strict=True)]
+        out.append(p.space.pullback(t, *direct))
+    return out
+
+
+class StackedProblems:
+    """Several problems of the same residual size as one host function of stacked θ [S, n] → r [S, K] (the JAX
+    bridge's batched form, ``jax_function(..., batched=True)``): one call evaluates every problem together.
+
+    Attributes:
+        live: Which problems to evaluate (the others get zero residuals and gradients: a finished start whose
+            result the caller keeps).
+    """
+
+    def __init__(self, problems: list[LayoutProblem]) -> None:
+        self.problems = problems
+        self.live = np.ones(len(problems), dtype=bool)
+
+    @property
+    def output_size(self) -> int:
+        """K, every problem's number of residuals."""
+        return self.problems[0].output_size
+
+    def _rows(self, theta: ArrayLike) -> NDArray[np.float64]:
+        return np.broadcast_to(np.asarray(theta, dtype=np.float64), (len(self.problems), self.problems[0].size))
+
+    def forward(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """r [S, K] at θ [S, n] (zeros for problems not ``live``)."""
+        rows, out = self._rows(theta), np.zeros((len(self.problems), self.output_size))
+        live = np.flatnonzero(self.live)
+        out[live] = evaluate_together([self.problems[k] for k in live], [rows[k] for k in live])
+        return out
+
+    def vjp(self, inputs: tuple[ArrayLike], cotangent: ArrayLike) -> tuple[NDArray[np.float64]]:
+        """(Σₖ cₖ ∂rₖ/∂θ [S, n],) for cotangents c [S, K] at θ [S, n] = inputs[0] (zeros where not ``live``)."""
+        rows = self._rows(inputs[0])
+        c = np.broadcast_to(np.asarray(cotangent, dtype=np.float64), (len(self.problems), self.output_size))
+        out, live = np.zeros_like(rows), np.flatnonzero(self.live)
+        out[live] = vjp_together([self.problems[k] for k in live], [rows[k] for k in live], [c[k] for k in live])
+        return (out,)

@@ -26,7 +26,7 @@ from kido_warp.evaluation.requirements import Requirement
 from kido_warp.optimize.jax_bridge import jax_function
 from kido_warp.optimize.objective import DEFAULT_MARGIN, Objective, Term, Weights
 from kido_warp.optimize.params import Layout, LayoutSpace, Limits
-from kido_warp.optimize.problem import LayoutProblem
+from kido_warp.optimize.problem import LayoutProblem, StackedProblems
 from kido_warp.optimize.verify import PATHS_SEED_OFFSET, Verification, verify_layout
 from kido_warp.optimize.warp_grad import IlluminanceModel
 from kido_warp.scene.kinds import kind_of, opening
@@ -113,9 +113,10 @@ class StartResult:
         layout: Its last layout.
         loss: Objective J at ``layout``.
         steps: Solver steps taken.
-        result: "successful", "max_steps_reached" or "failed" (a solver error; non-finite values raise).
+        result: "successful", "max_steps_reached", "failed" (a solver error; non-finite values raise) or, in a
+            batched run, "stopped" (another start met every target first).
         history: J after every step (J at the initial layout first).
-        time_s: Wall time [s].
+        time_s: Wall time [s] (in a batched run, of the lockstep run until this start ended).
     """
 
     label: str
@@ -248,6 +249,7 @@ def optimise(
     power_W: ArrayLike | None = None,
     whole_room: bool = False,
     give_up: float | None = None,
+    batch_starts: bool | None = None,
 ) -> Solution:
     """Find a luminaire layout that meets the task's targets on ``scene``'s measuring surfaces.
 
@@ -285,6 +287,11 @@ def optimise(
         give_up: A layout whose estimate misses a target by more than this fraction of it is not verified
             (``Solution.verification`` None, ``stats["miss"]`` says which), and a verification that misses one by
             more ends the rounds: no wider margin closes such a gap (None: always verify).
+        batch_starts: Run the starts in lockstep, every step of every start in one vmapped solver step whose
+            evaluations are one batch of launches (each start its own model and BFGS state); False: one start
+            after another. None: batched on CUDA, one after another on the CPU (docs/optimize.md, "Cost of a
+            step": on the CPU the chunks already fill the cores, and the vmapped step takes the gradient of every
+            start at every step, rejected line-search steps included).
 
     Raises:
         KidoError: Bad input: nothing movable, infeasible constraints, no target, an unknown task or solver,
@@ -302,24 +309,29 @@ def optimise(
     coarse = coarsened(scene, resolution, average_resolution)
     optimistix_solver = make_solver(solver)
     layouts = start_layouts(space, starts, seed)
+    together = (batch_starts if batch_starts is not None else not _is_cpu(device)) and len(layouts) > 1
     results: list[StartResult] = []
     verification, rounds, evaluations, backward, miss = None, 0, 0, 0, (0.0, "")
     glare = _glare_term(coarse, task, requirements, weights, bounces, seed + PATHS_SEED_OFFSET, device)
     glare_on = False
     while rounds < (VERIFIED_ROUNDS if verify else 1):
         rounds += 1
-        model = IlluminanceModel(coarse, bounces=bounces, samples=samples, seed=seed + PATHS_SEED_OFFSET + rounds - 1,
-                                 device=device)  # a round's own paths: the next cannot fit the same noise
         targets = Objective(coarse, task, requirements, weights=weights, margin=margin, energy="dimming" in space.vary,
                             spacing_pairs=space.pairs, min_spacing=space.min_spacing, power_W=power_W)
         glare_on = glare_on or (glare is not None and glare.constraint(layouts[0][1])[0] > -GLARE_IDLE_UGR)
-        problem = LayoutProblem(space, model, targets, glare if glare_on else None, weights.glare)
-        results += _run_starts(problem, layouts, optimistix_solver, max_steps, progress)
-        best = min(results[-len(layouts):], key=lambda r: r.loss)
+        problems = [LayoutProblem(space, IlluminanceModel(coarse, bounces=bounces, samples=samples,
+                                                          seed=seed + PATHS_SEED_OFFSET + rounds - 1, device=device),
+                                  targets, glare if glare_on else None, weights.glare)
+                    for _ in range(len(layouts) if together else 1)]  # a round's own paths: the next cannot fit
+        round_results = _run_starts(problems, layouts, optimistix_solver, max_steps, progress)  # the same noise
+        results += round_results
+        best = min(round_results, key=lambda r: r.loss)
+        problem = problems[round_results.index(best) if len(problems) > 1 else 0]
         layout = space.project(best.layout)
         if objective == "power":
             layout = trimmed(problem, layout)
-        evaluations, backward = evaluations + problem.evaluations, backward + problem.backward_passes
+        evaluations += sum(p.evaluations for p in problems)
+        backward += sum(p.backward_passes for p in problems)
         if not verify:
             break
         miss = worst_miss(problem, layout)
@@ -344,6 +356,13 @@ def optimise(
              "rounds": rounds, "margin": margin, "miss": miss[1] if miss[0] > 0 else None, "glare_term": glare_on}
     return Solution(layout, layout.applied_to(scene), best.loss, best.result, stats, best.history, results, problem,
                     verification)
+
+
+def _is_cpu(device: str) -> bool:
+    """Whether ``device`` ("cpu", "cuda", "auto", ...) resolves to the CPU."""
+    from kido_warp.runtime import resolve_device
+
+    return resolve_device(device) == "cpu"
 
 
 def _glare_term(scene: Scene, task: str | None, requirements: Mapping[str, Requirement] | None, weights: Weights,
@@ -441,30 +460,53 @@ def trimmed(problem: LayoutProblem, layout: Layout) -> Layout:
     return out
 
 
-def _run_starts(problem: LayoutProblem, layouts: list[tuple[str, Layout]], solver: Any, max_steps: int,
+def _run_starts(problems: list[LayoutProblem], layouts: list[tuple[str, Layout]], solver: Any, max_steps: int,
                 progress: Callable[[Progress], None] | None) -> list[StartResult]:
-    """Optimise from every start layout in turn (stopping early once one meets every target with nothing to
-    trade); each start's result."""
-    space, objective, results = problem.space, problem.objective, []
-    for index, (label, initial) in enumerate(layouts):
-        start_begin = time.perf_counter()
-        history: list[float] = []
-
-        def on_step(step: int, theta: NDArray[np.float64], index: int = index, label: str = label,
-                    history: list[float] = history) -> None:
-            history.append(_finite_loss(problem, theta, label, step))
-            if progress is not None:
-                layout, E, _ = problem.evaluate(theta)
-                progress(Progress(index, len(layouts), label, step, history[-1], tuple(objective.terms),
-                                  objective.values(E), layout))
-
-        theta0 = space.theta(initial)
-        on_step(0, theta0)
-        theta, result, steps = _solve(problem, theta0, solver, max_steps, on_step)
-        results.append(StartResult(label, initial, theta, space.layout(theta), problem.loss(theta), steps, result,
-                                   history, time.perf_counter() - start_begin))
+    """Optimise from every start layout: with one problem, one start after another; with one problem per start, all
+    in lockstep (:func:`_solve`). Stops early once a start meets every target with nothing to trade. Each start's
+    result."""
+    if len(problems) > 1:
+        return _run_group(problems, list(range(len(layouts))), layouts, solver, max_steps, progress)
+    results: list[StartResult] = []
+    for index in range(len(layouts)):
+        results += _run_group(problems, [index], layouts, solver, max_steps, progress)
         if results[-1].loss == 0.0:  # every target met with margin and nothing to trade: no start can do better
             break
+    return results
+
+
+def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tuple[str, Layout]], solver: Any,
+               max_steps: int, progress: Callable[[Progress], None] | None) -> list[StartResult]:
+    """Starts ``group`` (indices into ``layouts``; problem s for start ``group[s]``) solved together; in lockstep,
+    each start's progress is reported when it ends (the lines of one start stay together)."""
+    begin = time.perf_counter()
+    space, objective = problems[0].space, problems[0].objective
+    histories: list[list[float]] = [[] for _ in group]
+    pending: list[list[Progress]] = [[] for _ in group]
+
+    def on_step(s: int, step: int, theta: NDArray[np.float64]) -> None:
+        label = layouts[group[s]][0]
+        histories[s].append(_finite_loss(problems[s], theta, label, step))
+        if progress is not None:
+            layout, E, _ = problems[s].evaluate(theta)
+            pending[s].append(Progress(group[s], len(layouts), label, step, histories[s][-1], tuple(objective.terms),
+                                       objective.values(E), layout))
+            if len(group) == 1:
+                on_done(s)
+
+    def on_done(s: int) -> None:
+        for p in pending[s]:
+            progress(p)
+        pending[s].clear()
+
+    thetas = [space.theta(layouts[index][1]) for index in group]
+    for s, theta in enumerate(thetas):
+        on_step(s, 0, theta)
+    results = []
+    for s, (theta, result, steps, end) in enumerate(_solve(problems, thetas, solver, max_steps, on_step, on_done)):
+        label, initial = layouts[group[s]]
+        results.append(StartResult(label, initial, theta, space.layout(theta), problems[s].loss(theta), steps, result,
+                                   histories[s], end - begin))
     return results
 
 
@@ -477,9 +519,16 @@ def _finite_loss(problem: LayoutProblem, theta: NDArray[np.float64], label: str,
     return loss
 
 
-def _solve(problem: LayoutProblem, theta0: NDArray[np.float64], solver: Any, max_steps: int,
-           on_step: Callable[[int, NDArray[np.float64]], None]) -> tuple[NDArray[np.float64], str, int]:
-    """Run an optimistix solver step by step from θ₀ (reporting each step); (θ, result, steps).
+def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], solver: Any, max_steps: int,
+           on_step: Callable[[int, int, NDArray[np.float64]], None], on_done: Callable[[int], None] = lambda s: None,
+           ) -> list[tuple[NDArray[np.float64], str, int, float]]:
+    """Run an optimistix solver step by step from each θ₀ (problem s from θ₀ₛ, reporting ``on_step(s, step, θ)``
+    and ``on_done(s)``); per start (θ, result, steps, the time it ended [s, ``time.perf_counter``]).
+
+    With several problems the starts run in lockstep: one ``jax.vmap`` of the solver's step over the stacked θ
+    (each start its own BFGS state and line search), whose residuals are one call of ``StackedProblems``: every
+    start's illuminance and backward pass in one batch of launches. A start that has ended keeps its state and is
+    no longer evaluated; when one ends with every target met (J = 0), the others stop ("stopped").
 
     When the solver stops, it is restarted from where it stopped (a fresh, identity Hessian) as long as the
     previous run lowered J by more than ``RESTART_GAIN``: a line search that cannot find a decrease along a
@@ -497,50 +546,90 @@ def _solve(problem: LayoutProblem, theta0: NDArray[np.float64], solver: Any, max
     import jax.numpy as jnp
     import optimistix as optx
 
-    start_loss = problem.loss(theta0)
-    if start_loss == 0.0:
-        return np.asarray(theta0, dtype=np.float64), "successful", 0  # every target met, nothing to trade
-    host_residuals = jax_function(problem)
-    scale = 1.0 / math.sqrt(start_loss)
+    count = len(problems)
+    together = count > 1
+    start_losses = np.array([p.loss(t) for p, t in zip(problems, thetas0, strict=True)])
+    host = StackedProblems(problems) if together else problems[0]
+    host_residuals = jax_function(host, batched=together)
 
-    def residuals(y):
+    def residuals(y, scale):
         return host_residuals(y) * scale
 
     if isinstance(solver, optx.AbstractLeastSquaresSolver):
-        def fn(y, args):
-            return residuals(y), None
+        def fn(y, scale):
+            return residuals(y, scale), None
 
         options = {"jac": "bwd"}  # no forward mode through a custom VJP (docs/design.md, Warp: no forward mode)
-        f_struct = jax.ShapeDtypeStruct((problem.output_size,), jnp.float32)
+        f_struct = jax.ShapeDtypeStruct((host.output_size,), jnp.float32)
     else:
-        def fn(y, args):
-            r = residuals(y)
+        def fn(y, scale):
+            r = residuals(y, scale)
             return 0.5 * jnp.sum(r * r), None
 
         options = {}
         f_struct = jax.ShapeDtypeStruct((), jnp.float32)
     tags = frozenset()
-    step = eqx.filter_jit(lambda y, state: solver.step(fn, y, None, options, state, tags))
-    terminate = eqx.filter_jit(lambda y, state: solver.terminate(fn, y, None, options, state, tags))
-    y = jnp.asarray(theta0, dtype=jnp.float32)
-    steps, restart_loss, result = 0, start_loss, optx.RESULTS.successful
-    while steps < max_steps:  # each pass is one run of the solver from a fresh state (identity Hessian)
-        state = solver.init(fn, y, None, options, f_struct, None, tags)
-        done, result = terminate(y, state)
-        while not bool(done) and steps < max_steps:
-            y, state, _ = step(y, state)
-            steps += 1
-            on_step(steps, np.asarray(y, dtype=np.float64))
-            done, result = terminate(y, state)
-        loss = problem.loss(np.asarray(y, dtype=np.float64))
-        if not bool(done) or loss == 0.0 or loss > (1.0 - RESTART_GAIN) * restart_loss:
-            break
-        restart_loss = loss  # the run stopped but still gained: restart (a failed line search also "converges")
-    if steps >= max_steps and not bool(done):
-        name = "max_steps_reached"
-    elif result == optx.RESULTS.successful:
-        name = "successful"
-    else:
-        name = "failed"
-    return np.asarray(y, dtype=np.float64), name, steps
+    functions = (lambda y, scale: solver.init(fn, y, scale, options, f_struct, None, tags),
+                 lambda y, state, scale: solver.step(fn, y, scale, options, state, tags),
+                 lambda y, state, scale: solver.terminate(fn, y, scale, options, state, tags))
+    init, step, terminate = (eqx.filter_jit(eqx.filter_vmap(f) if together else f) for f in functions)
 
+    def row(y, s: int) -> NDArray[np.float64]:
+        return np.asarray(y[s] if together else y, dtype=np.float64)
+
+    y = jnp.asarray(np.stack(thetas0) if together else thetas0[0], dtype=jnp.float32)
+    scale = np.where(start_losses > 0, 1.0 / np.sqrt(np.where(start_losses > 0, start_losses, 1.0)), 1.0)
+    scale = jnp.asarray(scale if together else scale[0], dtype=jnp.float32)
+    steps, restart_loss = np.zeros(count, dtype=int), start_losses.copy()
+    live, ended = start_losses > 0, np.full(count, time.perf_counter())  # J = 0 at the start: nothing to trade
+    names = ["successful"] * count
+    if not live.all():  # a start that meets every target at once: the others stop before their first step
+        names, live[:] = ["stopped" if loss > 0 else "successful" for loss in start_losses], False
+        for s in range(count):
+            on_done(s)
+    state = init(y, scale)
+    while True:
+        done, result = terminate(y, state, scale)
+        done = np.atleast_1d(np.asarray(done))
+        successful = np.atleast_1d(np.asarray(result == optx.RESULTS.successful))
+        restart = np.zeros(count, dtype=bool)
+        for s in np.flatnonzero(live):
+            if not live[s] or (not done[s] and steps[s] < max_steps):  # stopped by another, or going on
+                continue
+            loss = problems[s].loss(row(y, s))
+            if done[s] and steps[s] < max_steps and 0.0 < loss <= (1.0 - RESTART_GAIN) * restart_loss[s]:
+                restart[s], restart_loss[s] = True, loss  # the run stopped but still gained (a failed line
+                continue  # search also "converges"): restart it from a fresh state
+            live[s], ended[s] = False, time.perf_counter()
+            names[s] = "max_steps_reached" if not done[s] else "successful" if successful[s] else "failed"
+            on_done(s)
+            if loss == 0.0:  # every target met with margin and nothing to trade: no other start can do better
+                for other in np.flatnonzero(live):
+                    live[other], ended[other], names[other] = False, time.perf_counter(), "stopped"
+                    on_done(other)
+        if restart.any():
+            state = init(y, scale) if not together else _where(restart, init(y, scale), state)
+            continue
+        if not live.any():
+            break
+        if together:
+            host.live = live.copy()
+        y_next, state_next, _ = step(y, state, scale)
+        y, state = (_where(live, y_next, y), _where(live, state_next, state)) if together else (y_next, state_next)
+        for s in np.flatnonzero(live):
+            steps[s] += 1
+            on_step(s, int(steps[s]), row(y, s))
+    return [(row(y, s), names[s], int(steps[s]), float(ended[s])) for s in range(count)]
+
+
+def _where(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
+    """The pytree ``new`` where ``mask`` (one flag per start, the leading axis of every array leaf), else ``old``."""
+    import jax
+    import jax.numpy as jnp
+
+    def pick(a, b):
+        if not hasattr(a, "ndim") or a.ndim == 0:
+            return a
+        return jnp.where(jnp.asarray(mask).reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+
+    return jax.tree_util.tree_map(pick, new, old)

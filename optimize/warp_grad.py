@@ -88,6 +88,7 @@ class IlluminanceModel:
         for e in self._e_indirect:  # one cotangent for every chunk's own sum: the backward pass only reads it
             e.grad = self._adj_indirect
         self._tapes: list[wp.Tape] = []
+        self._pending: tuple[NDArray[np.float64], ...] | None = None
         self._inputs: tuple[NDArray[np.float64], ...] | None = None
         self._E: NDArray[np.float64] | None = None
 
@@ -121,30 +122,7 @@ class IlluminanceModel:
             rotation: Quaternions (x, y, z, w), shape [L, 4] (normalised in the kernels).
             dimming: Dimming levels, shape [L].
         """
-        inputs = self._inputs_of(position, rotation, dimming)
-        if self._inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._inputs, strict=True)):
-            return self._E.copy()
-        ds = self.device_scene
-        ds.set_layout(Layout(*inputs))
-        for table in self._tables[1:]:
-            for name in POSE_FIELDS:
-                wp.copy(getattr(table, name), getattr(ds.luminaires, name))
-        for e in self._e_indirect:
-            e.zero_()
-        tape = wp.Tape()
-        with tape:  # the chunks' launches, recorded from the pool's threads
-            self._light.in_parallel([functools.partial(self._forward_chunk, k) for k in range(self.chunks)])
-        self._tapes, self._inputs = _split_tape(tape, self._tables), inputs
-        indirect = np.sum([e.numpy() for e in self._e_indirect], axis=0, dtype=np.float64)
-        self._E = ds.to_lux(self._e_direct) + indirect
-        return self._E.copy()
-
-    def _forward_chunk(self, k: int) -> None:
-        """Chunk k: the direct light of its points and the recorded paths' light of its vertices, on its own
-        luminaire table (own gradient arrays) into its own indirect sum."""
-        self._light.direct(self._e_direct, luminaires=self._tables[k], rows=self._rows[k])
-        if self._paths is not None:
-            self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=self._vertices[k])
+        return forward_together([self], [(position, rotation, dimming)])[0]
 
     def vjp(self, inputs: tuple[ArrayLike, ArrayLike, ArrayLike], cotangent: ArrayLike
             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -153,18 +131,83 @@ class IlluminanceModel:
 
         Runs :meth:`forward` first unless it was the last call's input (the Tape replays at the current arrays).
         """
-        self.forward(*inputs)
+        return vjp_together([self], [inputs], [cotangent])[0]
+
+    def _set(self, position: ArrayLike, rotation: ArrayLike, dimming: ArrayLike) -> bool:
+        """Write the layout into the device arrays unless it is the last one evaluated; whether it was new."""
+        inputs = self._inputs_of(position, rotation, dimming)
+        if self._inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._inputs, strict=True)):
+            return False
+        self._inputs = None  # until the launches are recorded
+        self.device_scene.set_layout(Layout(*inputs))
+        for table in self._tables[1:]:
+            for name in POSE_FIELDS:
+                wp.copy(getattr(table, name), getattr(self.device_scene.luminaires, name))
+        for e in self._e_indirect:
+            e.zero_()
+        self._pending = inputs
+        return True
+
+    def _forward_chunk(self, k: int) -> None:
+        """Chunk k: the direct light of its points and the recorded paths' light of its vertices, on its own
+        luminaire table (own gradient arrays) into its own indirect sum."""
+        self._light.direct(self._e_direct, luminaires=self._tables[k], rows=self._rows[k])
+        if self._paths is not None:
+            self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=self._vertices[k])
+
+    def _collect(self, tapes: list[wp.Tape]) -> None:
+        """Keep the chunks' tapes and add up E after the launches of :meth:`_set`'s layout."""
+        self._tapes, self._inputs = tapes, self._pending
+        indirect = np.sum([e.numpy() for e in self._e_indirect], axis=0, dtype=np.float64)
+        self._E = self.device_scene.to_lux(self._e_direct) + indirect
+
+    def _seed_adjoint(self, cotangent: ArrayLike) -> bool:
+        """Zero the gradient arrays and write the cotangent of E [1/lx]; whether there is a backward pass to run."""
         c = np.asarray(cotangent, dtype=np.float64).reshape(self.point_count)
         for table in self._tables:
             for name in POSE_FIELDS:
                 getattr(table, name).grad.zero_()
-        if np.any(c != 0):
-            self._e_direct.grad.assign((c[:, None] * self.device_scene.lux_weights[None, :]).astype(np.float32))
-            self._adj_indirect.assign(c.astype(np.float32))
-            self._light.in_parallel([tape.backward for tape in self._tapes])
+        if not np.any(c != 0):
+            return False
+        self._e_direct.grad.assign((c[:, None] * self.device_scene.lux_weights[None, :]).astype(np.float32))
+        self._adj_indirect.assign(c.astype(np.float32))
+        return True
+
+    def _gradients(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The chunks' gradient arrays added up: by position, rotation and dimming."""
         position, rotation, scale = (np.sum([getattr(t, name).grad.numpy() for t in self._tables], axis=0,
                                             dtype=np.float64) for name in POSE_FIELDS)
         return position, rotation, scale * self.device_scene.scale_per_dimming
+
+
+def forward_together(models: list[IlluminanceModel], inputs: list[tuple[ArrayLike, ArrayLike, ArrayLike]]
+                     ) -> list[NDArray[np.float64]]:
+    """Each model's E [lx] (float64, [point_count]) at its (position, rotation, dimming), the models evaluated
+    together: every chunk of every model in one batch of launches (CPU: the pool's threads take them all; CUDA:
+    queued back to back before one synchronisation). Distinct models on one device; a model whose input is its last
+    one's returns that result without a launch."""
+    fresh = [m for m, x in zip(models, inputs, strict=True) if m._set(*x)]
+    if fresh:
+        tape = wp.Tape()
+        with tape:  # the chunks' launches, recorded from the pool's threads
+            fresh[0]._light.in_parallel([functools.partial(m._forward_chunk, k) for m in fresh
+                                         for k in range(m.chunks)])
+        tapes = _split_tape(tape, [t for m in fresh for t in m._tables])
+        for m in fresh:
+            m._collect(tapes[:m.chunks])
+            tapes = tapes[m.chunks:]
+    return [m._E.copy() for m in models]
+
+
+def vjp_together(models: list[IlluminanceModel], inputs: list[tuple[ArrayLike, ArrayLike, ArrayLike]],
+                 cotangents: list[ArrayLike]) -> list[tuple[NDArray[np.float64], ...]]:
+    """Each model's :meth:`IlluminanceModel.vjp` at its inputs and cotangent of E, the backward passes of every
+    chunk of every model run together (as :func:`forward_together`)."""
+    forward_together(models, inputs)
+    tapes = [tape for m, c in zip(models, cotangents, strict=True) if m._seed_adjoint(c) for tape in m._tapes]
+    if tapes:
+        models[0]._light.in_parallel([tape.backward for tape in tapes])
+    return [m._gradients() for m in models]
 
 
 POSE_FIELDS = ("pos", "rot", "scale")

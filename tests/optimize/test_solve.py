@@ -72,17 +72,51 @@ def _matrix(q):
     return quat_to_matrix(q)
 
 
-def test_multi_start_order_and_early_stop():
+@pytest.mark.parametrize("batch", [False, True])
+def test_multi_start_order_and_early_stop(batch: bool):
     scene = cornered()
     space = LayoutSpace(scene, ("position",))
     labels = [label for label, _ in start_layouts(space, 4, seed=0)]
     assert labels == ["scene", "grid", "random 1", "random 2"]
-    solution = optimise(scene, vary=("position",), starts=4, max_steps=60, throw=False, verify=False, **FAST)
-    # the scene's own start already meets every target (J = 0): the other starts are not run
+    solution = optimise(scene, vary=("position",), starts=4, max_steps=60, throw=False, verify=False,
+                        batch_starts=batch, **FAST)
+    # a start that meets every target (J = 0) ends the search: later starts are not run; batched, the regular
+    # grid meets them at once, and every other start stops before its first step
     assert [s.label for s in solution.starts][:1] == ["scene"]
-    if solution.starts[0].loss == 0.0:
-        assert len(solution.starts) == 1
-    assert solution.value == min(s.loss for s in solution.starts)
+    assert solution.value == min(s.loss for s in solution.starts) == 0.0
+    if batch:
+        assert [s.result for s in solution.starts] == ["stopped", "successful", "stopped", "stopped"]
+        assert all(s.steps == 0 for s in solution.starts)
+    else:
+        assert solution.starts[-1].loss == 0.0 and len(solution.starts) <= 2
+
+
+UNREACHABLE = {"R": Requirement("R", "unreachable", E_m_r=200.0, E_m_m=300.0, U_o=0.7, E_z=0.0, E_m_wall=0.0,
+                                 E_m_ceiling=0.0)}
+"""Beyond the two spots (U_o 0.7): no start reaches J = 0, so every start runs to its end."""
+
+
+def test_batched_starts_follow_the_one_by_one_paths():
+    """Three starts in lockstep (one vmapped BFGS step, one host call for all) take each start's own path: the
+    same steps, θ and objective history as one start after another, to float32 rounding; progress comes per start,
+    in order. The vmapped step takes every start's gradient at every step (optimistix's accept/reject ``cond``
+    becomes a select): more backward passes, as documented."""
+    runs = {}
+    for batch in (False, True):
+        seen = []
+        runs[batch] = optimise(cornered(), vary=("position",), starts=3, max_steps=20, throw=False, verify=False,
+                               batch_starts=batch, progress=lambda p, seen=seen: seen.append((p.start, p.step)),
+                               **{**FAST, "requirements": UNREACHABLE})
+        assert [start for start, _ in seen] == sorted(start for start, _ in seen)
+        assert [step for start, step in seen if start == 1] == list(range(runs[batch].starts[1].steps + 1))
+    one, batched = runs[False], runs[True]
+    assert [s.label for s in batched.starts] == [s.label for s in one.starts] == ["scene", "grid", "random 1"]
+    for a, b in zip(one.starts, batched.starts, strict=True):
+        assert a.steps == b.steps
+        np.testing.assert_allclose(b.theta, a.theta, atol=1e-4)
+        np.testing.assert_allclose(b.history, a.history, rtol=1e-4)
+    assert batched.value == min(s.loss for s in batched.starts)
+    assert batched.stats["backward_passes"] > one.stats["backward_passes"]
 
 
 def test_the_final_layout_keeps_the_spacing_exactly():
