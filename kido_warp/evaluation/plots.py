@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import QuadMesh
+from matplotlib.collections import LineCollection, QuadMesh
 from matplotlib.figure import Figure
 from matplotlib.image import BboxImage
 from matplotlib.lines import Line2D
@@ -64,8 +64,10 @@ VERDICT_COLORS = {"pass": "#1b7837", "fail": "#b2182b", "uncertain": "#e08214", 
 CHECK_WORDS = {"pass": "met", "fail": "not met", "uncertain": "uncertain", None: "unknown"}
 DPI = 150
 """Resolution of the PNGs [dots per inch], which are also the report's pictures of the plans (printed 1:1)."""
+OVERVIEW_DPI = 100
+"""Resolution of the overview sheet (a screen's page, not printed) [dots per inch]."""
 PNG_COMPRESSION = 3
-"""zlib level of the PNGs: a tenth larger than the default 6, in half the time (docs/outputs.md)."""
+"""zlib level of the PNGs: 8 % larger files than the default 6 and 30 % less time to write them (the office)."""
 VALUE_FONT_PT = 7.0
 """Size of the values printed at the grid points [pt]; smaller grids get none rather than smaller digits."""
 MIN_VALUE_FONT_PT = 5.0
@@ -444,7 +446,14 @@ def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
 CELL_W_IN, CELL_H_IN = 4.4, 3.3
 CELL_TITLE_IN, CELL_LEFT_IN, CELL_RIGHT_IN, CELL_BOTTOM_IN = 0.45, 0.55, 0.8, 0.45
 ROW_IN = 0.2
-"""Height of a table row [in]."""
+"""Height the overview gives each table row [in] …"""
+TABLE_ROW_IN = 0.17
+"""… of which the row's cell takes this [in]."""
+TABLE_FONT_PT = 8.0
+CELL_PAD_IN = 0.05
+"""Space left and right of a table cell's text [in]."""
+CHAR_EM = 0.6
+"""Width of the widest average character of a table column (DejaVu Sans digits: 0.64 em) [em], for column widths."""
 
 
 def overview_figure(evaluation: Evaluation, title: str = "", glare: Sequence[Glare] = (),
@@ -458,7 +467,7 @@ def overview_figure(evaluation: Evaluation, title: str = "", glare: Sequence[Gla
     heading_in = 0.7
     table_in = ROW_IN * (count + 1) + 0.3
     fw, fh = CELL_W_IN * columns, heading_in + CELL_H_IN * rows + table_in
-    figure = Figure(figsize=(fw, fh), dpi=DPI)
+    figure = Figure(figsize=(fw, fh), dpi=OVERVIEW_DPI)
     labels = surface_labels([s.surface for s in evaluation.surfaces])
     for index, (s, label) in enumerate(zip(evaluation.surfaces, labels, strict=True)):
         left = CELL_W_IN * (index % columns) + CELL_LEFT_IN
@@ -484,21 +493,32 @@ def overview_figure(evaluation: Evaluation, title: str = "", glare: Sequence[Gla
 
 def _draw_table(figure: Figure, evaluation: Evaluation, labels: Sequence[str],
                 rect: tuple[float, float, float, float]) -> None:
-    """The compliance table (:func:`.summary.summary_rows`, surfaces by their labels) into ``rect``."""
+    """The compliance table (:func:`.summary.summary_rows`, surfaces by their labels) centred at the top of
+    ``rect`` (figure fractions): ruled cells, headings centred, cells left-aligned, the verdicts in their colours
+    and the informative columns grey. Plain texts and one set of lines, each column as wide as its longest text
+    at :data:`CHAR_EM` (matplotlib's ``Axes.table`` measured every cell: 1.6 s of the overview's 2.4 s)."""
     cells = [(label, *row[1:]) for label, row in zip(labels, summary_rows(evaluation), strict=True)]
     if not cells:
         return
-    table_ax = figure.add_axes(rect)
-    table_ax.axis("off")
+    fw, fh = figure.get_size_inches()
+    left, bottom, width, height = rect
     columns = SUMMARY_COLUMNS
-    table = table_ax.table(cellText=cells, colLabels=columns, loc="upper center", cellLoc="left")
-    table.auto_set_font_size(False)
-    table.set_fontsize(8)
-    table.auto_set_column_width(list(range(len(columns))))
-    for row, s in enumerate(evaluation.surfaces, start=1):
-        table[row, len(columns) - 1].get_text().set_color(VERDICT_COLORS[s.verdict])
-        for column in range(len(columns) - 1 - len(INFORMATIVE_COLUMNS), len(columns) - 1):
-            table[row, column].get_text().set_color(VERDICT_COLORS[None])
+    informative = range(len(columns) - 1 - len(INFORMATIVE_COLUMNS), len(columns) - 1)
+    widths = np.array([max(map(len, column)) * CHAR_EM * TABLE_FONT_PT / 72 + 2 * CELL_PAD_IN
+                       for column in zip(columns, *cells, strict=True)]) / fw
+    xs = left + (width - widths.sum()) / 2 + np.concatenate([[0.0], np.cumsum(widths)])
+    ys = bottom + height - TABLE_ROW_IN / fh * np.arange(len(cells) + 2)
+    rules = [((xs[0], y), (xs[-1], y)) for y in ys] + [((x, ys[0]), (x, ys[-1])) for x in xs]
+    figure.add_artist(LineCollection(rules, colors="black", linewidths=0.8, transform=figure.transFigure))
+    middles = (ys[:-1] + ys[1:]) / 2
+    for n, heading in enumerate(columns):
+        figure.text((xs[n] + xs[n + 1]) / 2, middles[0], heading, fontsize=TABLE_FONT_PT, ha="center", va="center")
+    for row, (s, texts) in enumerate(zip(evaluation.surfaces, cells, strict=True), start=1):
+        for n, text in enumerate(texts):
+            color = (VERDICT_COLORS[s.verdict] if n == len(columns) - 1 else
+                     VERDICT_COLORS[None] if n in informative else "black")
+            figure.text(xs[n] + CELL_PAD_IN / fw, middles[row], text, fontsize=TABLE_FONT_PT, va="center",
+                        color=color)
 
 
 def png_bytes(figure: Figure) -> bytes:

@@ -27,6 +27,8 @@ from kido_warp.evaluation.plots import (
     surface_figure,
     value_grid,
 )
+from kido_warp.evaluation.summary import SUMMARY_COLUMNS, error_text
+from kido_warp.evaluation.verdict import COVERAGE_K
 from kido_warp.result import SimulationResult
 from kido_warp.scene.builder import SceneBuilder
 
@@ -197,8 +199,12 @@ def test_pngs_render(scene, evaluation) -> None:
         with Image.open(io.BytesIO(png_bytes(figure))) as png:
             assert png.format == "PNG" and min(png.size) > 200
     overview = overview_figure(evaluation)
-    assert sum(len(ax.collections) for ax in overview.axes if ax.get_label() != "<colorbar>") >= 3
-    assert sum(len(ax.tables) for ax in overview.axes) == 1
+    assert sum(len(ax.collections) for ax in overview.axes) >= 3  # a plan per surface
+    texts = [t.get_text() for t in overview.texts]
+    for heading in SUMMARY_COLUMNS:  # the compliance table: its headings once, a row per surface
+        assert texts.count(heading) == 1
+    for s in evaluation.surfaces:
+        assert f"{s.metrics.E_avg:.1f} ± {error_text(COVERAGE_K * s.metrics.stderr_avg)}" in texts
 
 
 def test_plan_geometry_refuses_a_surface_without_a_frame(evaluation) -> None:
