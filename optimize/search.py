@@ -15,7 +15,8 @@ passes at the lowest installed power in use (or the lowest installed price).
    ``VERIFY_MARGIN``, the grids' own rule) scales every dimming level (down when it passed with room to spare,
    up when it missed averages only), and the re-dimmed layout is verified afresh.
    A product whose grid is estimated at more than ``RIVAL_RATIO`` × the best verified answer so far is not
-   optimised (its grid is recorded).
+   optimised (its grid is recorded). With ``objective="cost"``, a compliant answer is followed by one count
+   fewer (optimised from ``catalogue.with_product``'s grid), and so on down while they comply.
 3. Only when no product has a regular grid that can comply does every product get the **count search**: the
    smallest compliant count by probing upward from the smallest count of the range (doubling until a count
    complies) and bisecting between the last count that failed and the first that complied, each count
@@ -284,6 +285,9 @@ def search_catalogue(scene: Scene, task: str | None, products: Sequence[Product]
                                f"{search.grid_key(grid)[0]:.4g}, over {RIVAL_RATIO:g} × the best answer's {best:.4g}")
                 continue
         result.trials.append(search.from_grid(product, grid))
+        if objective == "cost":  # fewer luminaires cost less: down from the grid's count while they comply
+            while result.trials[-1].compliant and result.trials[-1].count > spans[product.name][0]:
+                result.trials.append(search.count_trial(product, result.trials[-1].count - 1))
     for product in products:
         if not seeded:  # no regular grid can comply: the count search, from with_product's grids
             results[product.name].trials = _smallest_compliant(

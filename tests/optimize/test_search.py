@@ -94,6 +94,26 @@ def test_cost_picks_the_lowest_installed_price_then_power(products) -> None:
     assert result.solution.verification.verdict == "pass"
 
 
+def test_cost_tries_fewer_luminaires_while_they_comply(products, monkeypatch) -> None:
+    """After the grid's answer (5 luminaires), cost goes down one count at a time and stops at the first failure."""
+    from kido_warp.optimize.grids import Grid, GridSearch
+    from kido_warp.optimize.search import Trial
+
+    tried = []
+
+    def trial(count: int) -> Trial:
+        tried.append(count)
+        ok = count >= 3
+        return Trial(count, ok, None if ok else "too dark", count * 10.0, count * 9.0, 0.0, price=count * 10.0)
+
+    monkeypatch.setattr(search._Search, "grids", lambda self, p, span: GridSearch(
+        [Grid(p.name, 5, 1, 0.5, 50.0, dimming=0.9)], 1, 1, 0))
+    monkeypatch.setattr(search._Search, "from_grid", lambda self, p, grid: trial(grid.count))
+    monkeypatch.setattr(search._Search, "count_trial", lambda self, p, n: trial(n))
+    result = search_catalogue(room(), None, products[:1], objective="cost", counts=(1, 8), **FAST)
+    assert tried == [5, 4, 3, 2] and result.count == 3 and result.trial.price == 30.0
+
+
 def test_cost_needs_every_products_price(products) -> None:
     unpriced = [replace(products[0], price=None), products[1]]
     with pytest.raises(KidoError, match=r"--objective cost needs every product's price: small states none \(give "
