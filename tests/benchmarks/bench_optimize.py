@@ -1,16 +1,22 @@
 """Benchmark of ``kido optimize``'s two questions on the bundled office (docs/optimize.md has the numbers).
 
+* ``step``: one forward evaluation and one backward pass of the optimiser's model, in one launch per kernel and
+  in the default CPU chunks (wall and CPU time).
 * ``layout``: six comets packed into one corner (examples/optimize_office.py's start) to a layout whose fresh
-  verification (32 × 32 grids, 256 samples per point, kido simulate's seed 0) passes on the task areas: wall
-  time, steps, evaluations, backward passes, the time of the verification runs.
+  verification (32 × 32 grids, kido simulate's stop rule and seed 0, as ``kido optimize --resolution 32``;
+  ``--verify-samples 256``: the example's fixed 256 samples per point) passes on the task areas: wall and CPU
+  time, steps, evaluations, backward passes, the time of the last verification run.
+* ``cli``: the same start through ``kido optimize start.gltf --task 34.2`` with every default (3 starts, the
+  scene's own 128 × 128 grids, kido simulate's stop rule, the start verified too): what a user runs.
 * ``catalogue``: the office's luminaires replaced by the cheapest compliant choice among three products
   (the office's comet, and two linear luminaires of tests/data/photometry/real) with ``--objective power``:
   per product the counts tried and why each failed, the chosen product, count, installed W and W in use.
 
-Run: ``python tests/benchmarks/bench_optimize.py [layout|catalogue|all] [--device cpu|cuda] [--fine]
-[--verify-samples N] [--quick]`` (``--fine``: the optimiser's grids as before, 16 × 16 on every surface;
-``--verify-samples 0``: kido simulate's stop rule instead of 256 samples; ``--quick``: tiny grids and few samples,
-a smoke run). Prints one line per result and the machine's load average.
+Run: ``python tests/benchmarks/bench_optimize.py [step|layout|cli|catalogue|all] [--device cpu|cuda] [--fine]
+[--verify-samples N] [--starts N] [--batch yes|no] [--quick]`` (``--fine``: the optimiser's grids as before,
+16 × 16 on every surface; ``--verify-samples N``: N samples per point instead of the stop rule; ``--starts``,
+``--batch``: the layout case from N starts, in lockstep or one by one; ``--quick``: tiny grids and few samples, a
+smoke run). Prints one line per result and the machine's load average.
 """
 
 from __future__ import annotations
@@ -44,22 +50,54 @@ def load() -> str:
     return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | None) -> None:
+def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | None, starts: int,
+                 batch: bool | None) -> None:
     grid = (8, 8) if quick else (32, 32)
     scene = coarsened(office(6), grid)
-    begin = time.perf_counter()
-    solution = optimise(scene, TASK, starts=1, max_steps=5 if quick else 150, throw=False, device=device,
+    begin, cpu = time.perf_counter(), time.process_time()
+    solution = optimise(scene, TASK, starts=starts, max_steps=5 if quick else 150, throw=False, device=device,
                         verify_samples=verify_samples, resolution=(8, 8) if quick else (16, 16),
-                        average_resolution=None if fine else AVERAGE_RESOLUTION)
-    total = time.perf_counter() - begin
+                        average_resolution=None if fine else AVERAGE_RESOLUTION, batch_starts=batch)
+    total, cpu = time.perf_counter() - begin, time.process_time() - cpu
     s, v = solution.stats, solution.verification
     grids = "16×16 everywhere" if fine else f"average-only surfaces {AVERAGE_RESOLUTION[0]}×{AVERAGE_RESOLUTION[1]}"
     samples = "kido simulate's rule" if verify_samples is None else f"{verify_samples} samples"
-    print(f"layout ({grids}; verification {samples}): office, 6 comets from one corner, {device}: {total:.1f} s to "
-          f"desks {v.workspace_verdict} "
-          f"(room {v.verdict}); {s['total_steps']} steps, {s['evaluations']} evaluations, "
-          f"{s['backward_passes']} backward passes, {s['rounds']} round(s), last verification "
-          f"{v.result.time_s:.1f} s; {load()}")
+    how = {True: "in lockstep", False: "one by one", None: "optimise's default order"}[batch]
+    mode = "" if starts == 1 else f", {starts} starts {how}"
+    print(f"layout ({grids}; verification {samples}{mode}): office, 6 comets from one corner, {device}: {total:.1f} s "
+          f"({cpu:.1f} s CPU) to desks {v.workspace_verdict} (room {v.verdict}); {s['total_steps']} steps, "
+          f"{s['evaluations']} evaluations, {s['backward_passes']} backward passes, {s['rounds']} round(s), last "
+          f"verification {v.result.time_s:.1f} s ({v.result.samples} samples); {load()}")
+
+
+def bench_cli(device: str, quick: bool) -> None:
+    """``kido optimize start.gltf --task 34.2`` with every other option at its default (3 starts, at most 100 steps
+    each, the scene's own grids, verification by kido simulate's rule, and the start layout verified too): what a
+    user runs, in a fresh process (imports and the kernel cache's loads included)."""
+    import json
+    import shutil
+    import subprocess
+    import tempfile
+
+    from kido_warp.scene.export import save_gltf
+
+    with tempfile.TemporaryDirectory() as folder:
+        start, out = Path(folder) / "start.gltf", Path(folder) / "out"
+        save_gltf(coarsened(office(6), (8, 8)) if quick else office(6), start)
+        command = [shutil.which("kido") or "kido", "optimize", str(start), "--task", TASK, "--out", str(out),
+                   "--device", device, *(["--max-steps", "5", "--starts", "1"] if quick else [])]
+        begin = time.perf_counter()
+        subprocess.run(command, check=True, capture_output=True)
+        wall = time.perf_counter() - begin
+        report = json.loads((out / "report.json").read_text())
+    after, before = report["after"], report["before"]
+    print(f"cli: kido optimize start.gltf --task {TASK} --device {device} (6 comets from one corner, defaults): "
+          f"{wall:.1f} s wall, of it the optimiser {report['optimiser_time_s']:.1f} s (its verification "
+          f"{after['time_s']:.1f} s, {after['samples']} samples) and the start's verification "
+          f"{before['time_s']:.1f} s; "
+          f"{len(report['starts'])} starts, {report['total_steps']} steps, {report['evaluations']} evaluations, "
+          f"{report['backward_passes']} backward passes; desks {after['workspace_verdict']} (room {after['verdict']}); "
+          f"{load()}")
 
 
 def bench_step(device: str, quick: bool) -> None:
@@ -129,11 +167,16 @@ def bench_catalogue(device: str, quick: bool, verify_samples: int | None, grid: 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("case", nargs="?", default="all", choices=("step", "layout", "catalogue", "all"))
+    parser.add_argument("case", nargs="?", default="all", choices=("step", "layout", "cli", "catalogue", "all"))
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--fine", action="store_true", help="layout: every surface on 16×16 (before 12×8)")
-    parser.add_argument("--verify-samples", type=int, default=256, help="0: kido simulate's stop rule")
+    parser.add_argument("--verify-samples", type=int, default=0,
+                        help="samples per point of the verification runs; 0 (default): kido simulate's stop rule, "
+                             "as kido optimize (the example's setting: 256)")
+    parser.add_argument("--starts", type=int, default=1, help="layout: start layouts (kido optimize's default: 3)")
+    parser.add_argument("--batch", choices=("yes", "no"), default=None,
+                        help="layout: starts in lockstep (yes) or one by one (no); default: optimise's")
     parser.add_argument("--grid", type=int, default=32, help="catalogue: verification grid per surface (N × N)")
     parser.add_argument("--max-steps", type=int, default=150, help="catalogue: most solver steps per count")
     parser.add_argument("--products", type=int, default=len(PRODUCTS), help="catalogue: the first K products")
@@ -143,7 +186,10 @@ def main() -> None:
     if args.case in ("step", "all"):
         bench_step(args.device, args.quick)
     if args.case in ("layout", "all"):
-        bench_layout(args.device, args.quick, args.fine, verify_samples)
+        bench_layout(args.device, args.quick, args.fine, verify_samples, args.starts,
+                     None if args.batch is None else args.batch == "yes")
+    if args.case in ("cli", "all"):
+        bench_cli(args.device, args.quick)
     if args.case in ("catalogue", "all"):
         bench_catalogue(args.device, args.quick, verify_samples, args.grid, args.max_steps, args.products)
 
