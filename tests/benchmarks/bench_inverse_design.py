@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import subprocess
@@ -166,6 +167,26 @@ def main() -> None:
             results[name] = entry
             if args.json:  # after every scene: a run cut short keeps what it finished
                 args.json.write_text(json.dumps(results, indent=1, default=float))
+    print_table(results)
+
+
+def print_table(results: dict) -> None:
+    """One line per scene: the best verified grid of any product against the optimiser's answer."""
+    print("| scene | best grid | grid W in use | grids' time | optimiser | optimiser W in use (installed) | ratio | "
+          "optimiser's search time | total |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|")
+    for name, entry in results.items():
+        grids = [row for row in entry["grids"] if row["grid"] is not None]
+        best = min(grids, key=lambda row: row["grid"]["power_W"], default=None)
+        grid_text = "—" if best is None else f"{best['grid']['count']} × {best['product']}"
+        grid_W = math.nan if best is None else best["grid"]["power_W"]
+        grid_s = sum(row["total_s"] for row in entry["grids"])
+        opt = entry.get("optimizer") or {}
+        opt_W = opt.get("power_W") if opt.get("power_W") is not None else math.nan
+        shown = opt.get("error") or (f"{opt['count']} × {opt['product']}" if opt else "—")
+        installed, search_s = opt.get("installed_W") or math.nan, opt.get("search_s") or math.nan
+        print(f"| {name} | {grid_text} | {grid_W:.1f} | {grid_s:.0f} s | {shown} | {opt_W:.1f} ({installed:.0f}) | "
+              f"{opt_W / grid_W:.3f} | {search_s:.0f} s | {opt.get('time_s', math.nan):.0f} s |")
 
 
 if __name__ == "__main__":
