@@ -153,7 +153,7 @@ def _surface_entry(s: SurfaceEvaluation, stem: str) -> dict[str, Any]:
     }
 
 
-ReportMaker = Callable[[Iterator[PlanPicture]], bytes]
+ReportMaker = Callable[[Iterator[PlanPicture | None]], bytes]
 """Makes :data:`REPORT_FILE` from the surfaces' plans, taken in the evaluation's order as they are drawn (e.g.
 ``lambda plans: kido_warp.report.report_pdf(record, version, plans=plans)``)."""
 
@@ -204,13 +204,13 @@ class PngJob:
         return len(self.paths) + 1
 
     def render(self, index: int) -> tuple[str, PlanPicture]:
-        """Drawing ``index`` and its path: the overview for 0 (the largest, started first), else surface
-        ``index − 1``."""
-        if index == 0:
+        """Drawing ``index`` and its path: surface ``index`` (the report waits for them in order), the overview
+        last (drawn while the report is finished)."""
+        if index == len(self.paths):
             figure = overview_figure(self.evaluation, self.title, self.glare, self.model)
             return OVERVIEW_FILE, PlanPicture(png_bytes(figure), None, figure.dpi)
-        s, label = self.evaluation.surfaces[index - 1], self.labels[index - 1]
-        return self.paths[index - 1], render_surface(s, self.model, label=label, picture=self.pictures)
+        s, label = self.evaluation.surfaces[index], self.labels[index]
+        return self.paths[index], render_surface(s, self.model, label=label, picture=self.pictures)
 
 
 class Rendered:
@@ -231,7 +231,7 @@ class Rendered:
     def plans(self, count: int) -> Iterator[PlanPicture | None]:
         """The plans of the ``count`` surfaces in order, each as soon as it is drawn (None each without a job)."""
         for k in range(count):
-            yield self._get(k + 1)[1] if self._job is not None else None
+            yield self._get(k)[1] if self._job is not None else None
 
     def files(self) -> dict[str, bytes]:
         """Every PNG by its path (none without a job)."""
@@ -269,8 +269,8 @@ def png_workers(count: int) -> int:
 
 @contextmanager
 def png_renderer(job: PngJob | None) -> Iterator[Rendered]:
-    """Start drawing ``job``'s PNGs (None: none) in forked worker processes (:func:`png_workers`), the largest
-    first, while the caller does other work with the :class:`Rendered` yielded, which waits for each as it is
+    """Start drawing ``job``'s PNGs (None: none) in forked worker processes (:func:`png_workers`), in the job's
+    order, while the caller does other work with the :class:`Rendered` yielded, which waits for each as it is
     asked for. Without workers each is drawn when first asked for. Leaving the block (also by Ctrl-C) ends the
     workers."""
     global _JOB
@@ -281,7 +281,7 @@ def png_renderer(job: PngJob | None) -> Iterator[Rendered]:
     _JOB = job
     try:
         with multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_interrupts) as pool:
-            pending = [pool.apply_async(_render, (k,)) for k in range(len(job))]  # queued in order: largest first
+            pending = [pool.apply_async(_render, (k,)) for k in range(len(job))]  # queued in order
             yield Rendered(job, lambda k: pending[k].get())
     finally:
         _JOB = None

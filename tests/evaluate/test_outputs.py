@@ -14,8 +14,9 @@ import jsonschema
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from PIL import Image
 
-from kido_warp.evaluation import evaluate, outputs
+from kido_warp.evaluation import evaluate, outputs, plots
 from kido_warp.evaluation.outputs import (
     CSV_HEADER,
     file_stems,
@@ -158,6 +159,30 @@ def test_pngs_drawn_in_worker_processes_equal_those_drawn_here(evaluated, monkey
     monkeypatch.setattr(outputs, "png_workers", lambda count: 0)
     assert output_files(evaluation, document, model=scene) == forked
     assert list(forked)[-1] == "results.json"
+
+
+@pytest.mark.parametrize("workers", [2, 0])
+def test_the_report_gets_the_very_plans_of_the_pngs(evaluated, monkeypatch, workers: int) -> None:
+    scene, result, evaluation = evaluated
+    document = results_document(evaluation, result, scene="room.gltf", load_s=0.0)
+    monkeypatch.setattr(outputs, "png_workers", lambda count: workers)
+    given = []
+
+    def report(plans) -> bytes:
+        given.extend(plans)
+        return b"%PDF"
+
+    files = output_files(evaluation, document, model=scene, report=report)
+    assert list(files)[-2:] == [outputs.REPORT_FILE, "results.json"] and files[outputs.REPORT_FILE] == b"%PDF"
+    assert len(given) == len(evaluation.surfaces)
+    for plan, s, entry in zip(given, evaluation.surfaces, document["surfaces"], strict=True):
+        assert plan.png == files[entry["png"]]  # drawn once: the report's plan is the PNG's
+        with Image.open(io.BytesIO(plan.png)) as png:
+            page = np.asarray(png.convert("RGB"))
+        assert png.info["dpi"] == pytest.approx((plots.DPI, plots.DPI), abs=0.1)
+        top = round(plots.picture_top_in(s) * plan.dpi)
+        np.testing.assert_array_equal(plan.picture, page[top:])  # the page below its title block
+        assert plan.picture_in == pytest.approx((page.shape[1] / plots.DPI, (page.shape[0] - top) / plots.DPI))
 
 
 def test_no_fork_while_a_foreign_thread_runs(monkeypatch) -> None:

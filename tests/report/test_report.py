@@ -11,9 +11,11 @@ import numpy as np
 import pypdfium2
 import pytest
 from conftest import run_kido as kido
+from PIL import Image
 
 import kido_warp
 from kido_warp.evaluation.labels import observer_label, surface_labels
+from kido_warp.evaluation.plots import DPI
 from kido_warp.jobs import SimulateOptions, simulate_scene
 from kido_warp.report import REPORT_FILE, read_run
 from kido_warp.report.plan import CUT_HEIGHT_M, furniture, section
@@ -97,6 +99,22 @@ def test_page_one_is_not_blank(office: Path) -> None:
     assert 0.005 < ink < 0.5
     red = (image[:, :, 0] > 150) & (image[:, :, 1] < 80) & (image[:, :, 2] < 80)  # the verdict "FAIL" in red
     assert red.sum() > 100
+
+
+def test_a_surface_page_prints_the_plan_of_its_png_at_its_own_size(office: Path, document: dict) -> None:
+    report = pypdfium2.PdfDocument(office / REPORT_FILE)
+    try:
+        page = report[3]  # cover, room plan, schedule, then the first surface
+        images = [o for o in page.get_objects() if o.type == pypdfium2.raw.FPDF_PAGEOBJ_IMAGE]
+        assert len(images) == 1
+        picture = np.asarray(images[0].get_bitmap(render=False).to_pil().convert("RGB"))
+        left, _, right, _ = images[0].get_bounds()
+    finally:
+        report.close()
+    with Image.open(office / document["surfaces"][0]["png"]) as png:
+        plan = np.asarray(png.convert("RGB"))
+    np.testing.assert_array_equal(picture, plan[len(plan) - len(picture):])  # the PNG's pixels below its title
+    assert right - left == pytest.approx(plan.shape[1] / DPI * 72, abs=0.01)  # printed 1:1 [pt]
 
 
 def test_kido_report_renders_the_same_report_from_the_folder(office: Path, tmp_path: Path, monkeypatch,
