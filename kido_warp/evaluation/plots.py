@@ -383,7 +383,8 @@ def render_surface(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
                    picture: bool = True, dpi: float = DPI) -> PlanPicture:
     """Draw a surface's plan page (:func:`surface_figure`) once, rasterised at ``dpi``: its PNG and, with
     ``picture``, the part below the title block for the report."""
-    canvas = FigureCanvasAgg(surface_figure(s, scene, label=label, dpi=dpi))
+    canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
+    draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
     canvas.draw()
     rgb = np.asarray(canvas.buffer_rgba())[..., :3]
     below = np.ascontiguousarray(rgb[round(picture_top_in(s) * dpi):]) if picture else None
@@ -437,7 +438,7 @@ def _draw_uniformity_bar(figure: Figure, check: Check, rect: tuple[float, float,
 def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
                    dpi: float = DPI) -> Figure:
     """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`."""
-    figure = Figure(figsize=surface_figure_size(s), dpi=dpi)
+    figure = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi)).figure  # clabel measures with it
     draw_surface_plan(figure, s, scene, label=label)
     return figure
 
