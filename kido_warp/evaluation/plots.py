@@ -363,8 +363,8 @@ class PlanPicture:
     Attributes:
         png: The PNG file (the whole page, title block included).
         picture: The page below its title block (:func:`picture_top_in`: the plan, its colour bar and the
-            uniformity bar) as RGB [H, W, 3], for the report, which writes the title block as text of its own; None
-            where not asked for.
+            uniformity bar) as opaque RGBA [H, W, 4] (what renderers take), for the report, which writes the title
+            block as text of its own; None where not asked for.
         dpi: The resolution of both [dots per inch].
     """
 
@@ -386,9 +386,9 @@ def render_surface(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
     canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
     draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
     canvas.draw()
-    rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-    below = np.ascontiguousarray(rgb[round(picture_top_in(s) * dpi):]) if picture else None
-    return PlanPicture(encode_png(rgb, dpi), below, dpi)
+    rgba = np.asarray(canvas.buffer_rgba())
+    below = rgba[round(picture_top_in(s) * dpi):].copy() if picture else None
+    return PlanPicture(encode_png(rgba[..., :3], dpi), below, dpi)
 
 
 def draw_colour_bar(figure: Figure, mapping: ColorMapping, rect: tuple[float, float, float, float], *,

@@ -258,14 +258,13 @@ def surface_page(record: RunRecord, index: int, label: str, plan: PlanPicture | 
 
 
 class Picture(Artist):
-    """An RGB image [H, W, 3] with its lower left corner at ``corner`` [in], one pixel per dot of the figure's
+    """An RGBA image [H, W, 4] with its lower left corner at ``corner`` [in], one pixel per dot of the figure's
     resolution, handed to the renderer as it is: matplotlib's image artists would resample and convert it first,
     which took 3× as long as writing it into the PDF."""
 
-    def __init__(self, rgb: NDArray[np.uint8], corner: tuple[float, float]) -> None:
+    def __init__(self, rgba: NDArray[np.uint8], corner: tuple[float, float]) -> None:
         super().__init__()
-        opaque = np.full((*rgb.shape[:2], 1), 255, dtype=np.uint8)
-        self._rgba = np.concatenate([rgb, opaque], axis=2)[::-1]  # renderers take rows bottom-up
+        self._rgba = rgba[::-1]  # renderers take rows bottom-up
         self._corner = corner
 
     def draw(self, renderer: RendererBase) -> None:
