@@ -1,17 +1,21 @@
-"""Benchmark of a run's outputs: the time from the evaluated office to its files (results.json, the CSVs, a PNG
-per surface and overview.png, and report.pdf where the report module can render it).
+"""Benchmark of a run's outputs: the time from the evaluated office to its files, as ``kido simulate --report``
+writes them (results.json, the CSVs, a PNG per surface, overview.png and report.pdf).
 
 Usage::
 
     python tests/benchmarks/bench_outputs.py [--scene NAME_OR_PATH] [--repeat N] [--profile N]
 
-The scene (default: the bundled ``office``, 13 surfaces of 128 × 128 points) is simulated direct-only on the CPU
-(``kido simulate --bounces 0``'s light: no samples), evaluated and given its glare and energy, as ``kido simulate``
-does; then each kind of output is made ``--repeat`` times and its best and median wall times are printed, and the
-whole set (:func:`kido_warp.evaluation.outputs.output_files`, plus writing it with ``replace_folder``) likewise;
-the CPU column is the least CPU time of one call, the PNG workers' included (it grows less with the machine's load
-than the wall time does).
-Finally one ``output_files`` call runs under cProfile and its top ``--profile`` functions by own time are printed.
+The scene (default: the bundled ``office``: 21 surfaces, its 13 and the 8 derived bands) is simulated direct-only
+on the CPU (``kido simulate --bounces 0``'s light: no samples), evaluated and given its glare and energy, as
+``kido simulate`` does. Then each kind of output is made alone in this process ``--repeat`` times (the report
+twice: drawing its own plans, as ``kido report DIR`` does, and given the plans the PNGs drew) and its best and
+median wall times are printed, and the output step of ``kido simulate --report`` as a whole
+(:func:`kido_warp.evaluation.outputs.output_files` with the report, the PNG workers and this process sharing the
+work, then ``replace_folder`` writing the set) likewise. The CPU column is the least CPU time of one call, the PNG
+workers' included (it grows less with the machine's load than the wall time does); "all, one process" is the
+output step without workers, for comparison. Finally one output step runs under cProfile in this process alone
+(no workers: the profile then shows where the CPU time goes, not the parent waiting) and its top ``--profile``
+functions by own time and by cumulative time are printed.
 
 The machine's load is printed beside the numbers (``os.getloadavg``): other work on the cores slows every number,
 so compare only runs at a similar load. Not a test: nothing is asserted.
@@ -90,6 +94,7 @@ def main() -> None:
     import warp as wp
 
     wp.config.quiet = True
+    from kido_warp.evaluation import outputs
     from kido_warp.evaluation.labels import surface_labels
     from kido_warp.evaluation.outputs import output_files, png_workers, surface_csv
     from kido_warp.evaluation.plots import overview_figure, png_bytes, render_surface
@@ -126,10 +131,18 @@ def main() -> None:
     print(f"  {'all, written':<24} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s   (in {png_workers(len(surfaces) + 1)}"
           f" worker processes and this one; load average {os.getloadavg()[0]:.2f})")
     profile = cProfile.Profile()
-    profile.runcall(all_files)
-    text = io.StringIO()
-    pstats.Stats(profile, stream=text).sort_stats("tottime").print_stats(args.profile)
-    print(text.getvalue())
+    workers = outputs.png_workers
+    outputs.png_workers = lambda count: 0
+    try:
+        best, median, cpu = timed(all_files, args.repeat)
+        print(f"  {'all, one process':<24} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s   (no workers, not written)")
+        profile.runcall(all_files)
+    finally:
+        outputs.png_workers = workers
+    for order in ("tottime", "cumulative"):
+        text = io.StringIO()
+        pstats.Stats(profile, stream=text).sort_stats(order).print_stats(args.profile)
+        print(text.getvalue())
 
 
 if __name__ == "__main__":
