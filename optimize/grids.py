@@ -10,11 +10,13 @@ keeps the luminaires' footprints apart:
    areas' average (``MAX_INDIRECT_SHARE`` until grids of the product are estimated, then ``SHARE_SLACK`` above
    the largest measured). Grids are taken in order of that lower bound on the objective (power: N·W·d; cost:
    the count, then power) and dropped once it exceeds the best found.
-2. **Short indirect run** (``samples`` paths per point on the coarse grids; then the UGR with its fixed path
-   count, only for a grid whose illuminance can comply): with E(d) = d·E(1) and σ(d) = d·σ(1), the uniform
-   dimming that just meets every average at its verdict's ±2σ is d = max limit / (value − 2σ) over the average
-   checks; the uniformities do not change with d, and UGR(d) = UGR(1) + 8·log₁₀ d (CIE 117: L² ∝ d², L_b ∝ d).
-   A grid can comply if d ≤ 1 and every other check passes at d. A grid whose direct light on the task areas is
+2. **UGR, then a short indirect run**: the UGR at full output first (its fixed path count; a fraction of a
+   second against the short run's seconds), and UGR(d) = UGR(1) + 8·log₁₀ d (CIE 117: L² ∝ d², L_b ∝ d) falls
+   with the dimming, so a grid whose UGR + 2σ is over a limit even at the step-1 bound d_dir·(1 − s) is out
+   without an indirect run. Otherwise a short run (``samples`` paths per point on the coarse grids): with
+   E(d) = d·E(1) and σ(d) = d·σ(1), the uniform dimming that just meets every average at its verdict's ±2σ is
+   d = max limit / (value − 2σ) over the average checks; the uniformities do not change with d. A grid can
+   comply if d ≤ 1 and every other check (and the UGR) passes at d. A grid whose direct light on the task areas is
    no more uniform (worst U_o relative to its limit, from step 1) than that of an estimated grid of the product
    that failed a uniformity is not estimated: indirect light evens the field out by much the same share on every
    grid of a product, so it would fail too (a screen, not a bound: the open plan's comets on 4 × N grids, desk
@@ -227,20 +229,24 @@ class _Runner:
         return Grid(product.name, nx, nz, average_dimming(evaluation, k=0.0), nx * nz * watts,
                     u_direct=min(ratios, default=math.inf))
 
-    def estimate(self, grid: Grid, product: Product) -> Grid:
-        """Step 2: a short indirect run at full output, then the UGR if the illuminance can comply."""
+    def estimate(self, grid: Grid, product: Product, least_dimming: float) -> Grid:
+        """Step 2: the UGR at full output, then (unless it fails even at ``least_dimming``) a short indirect run
+        and the UGR at the dimming that run says is needed."""
         from kido_warp.glare import GLARE_SAMPLES, simulate_glare
         from kido_warp.simulation import Simulation
 
         model = grid_scene(self.coarse, product, grid.nx, grid.nz)
         simulation = Simulation(model, device=self.device, seed=self.seed)
+        glare = simulate_glare(model, self.requirements, task=self.task, device=simulation.device,
+                               samples=GLARE_SAMPLES, seed=self.seed, device_scene=simulation.device_scene)
+        grid.reason = glare_reason(glare, least_dimming)
+        if grid.reason is not None:  # UGR falls with the dimming: it fails at whatever the grid needs
+            return grid
         result = simulation.run(samples=self.samples)
         evaluation = self._evaluate(model, result)
         grid.uniformity_failed = uniformity_reason(evaluation) is not None
         grid.dimming, grid.reason = illuminance_dimming(evaluation)
         if grid.dimming is not None:
-            glare = simulate_glare(model, self.requirements, task=self.task, device=simulation.device,
-                                   samples=GLARE_SAMPLES, seed=self.seed, device_scene=simulation.device_scene)
             grid.reason = glare_reason(glare, grid.dimming)
             grid.dimming = None if grid.reason else grid.dimming
         tasks = np.concatenate([np.arange(*result.surface_slice(i).indices(result.E_lux.size))
@@ -291,9 +297,10 @@ def best_grids(scene: Scene, product: Product, *, counts: tuple[int, int] | None
             continue
         if max_estimates is not None and estimated >= max_estimates:
             break
-        runner.estimate(grid, product)
+        runner.estimate(grid, product, bound)
         estimated += 1
-        share = min(MAX_INDIRECT_SHARE, max(g.share for g in grids if g.share is not None) + SHARE_SLACK)
+        seen = [g.share for g in grids if g.share is not None]  # none yet if the UGR ruled the grid out
+        share = min(MAX_INDIRECT_SHARE, max(seen) + SHARE_SLACK) if seen else share
         if grid.dimming is not None:
             best = sorted([*best, grid], key=lambda g: _key(g, by_cost, g.dimming))[:keep]
     return GridSearch(best, len(grids), estimated, skipped,
