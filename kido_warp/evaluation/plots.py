@@ -361,7 +361,7 @@ class PlanPicture:
     """A surface's plan page drawn once (:func:`render_surface`), for its PNG and the report's page.
 
     Attributes:
-        png: The PNG file (the whole page, title block included).
+        png: The PNG file (the whole page, title block included); empty where not asked for.
         picture: The page below its title block (:func:`picture_top_in`: the plan, its colour bar and the
             uniformity bar) as opaque RGBA [H, W, 4] (what renderers take), for the report, which writes the title
             block as text of its own; None where not asked for.
@@ -380,15 +380,15 @@ class PlanPicture:
 
 
 def render_surface(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
-                   picture: bool = True, dpi: float = DPI) -> PlanPicture:
-    """Draw a surface's plan page (:func:`surface_figure`) once, rasterised at ``dpi``: its PNG and, with
-    ``picture``, the part below the title block for the report."""
+                   picture: bool = True, png: bool = True, dpi: float = DPI) -> PlanPicture:
+    """Draw a surface's plan page (:func:`surface_figure`) once, rasterised at ``dpi``: with ``png`` its PNG (else
+    empty: a report of its own), with ``picture`` the part below the title block for the report."""
     canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
     draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     below = rgba[round(picture_top_in(s) * dpi):].copy() if picture else None
-    return PlanPicture(encode_png(rgba[..., :3], dpi), below, dpi)
+    return PlanPicture(encode_png(rgba[..., :3], dpi) if png else b"", below, dpi)
 
 
 def draw_colour_bar(figure: Figure, mapping: ColorMapping, rect: tuple[float, float, float, float], *,

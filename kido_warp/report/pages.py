@@ -248,7 +248,8 @@ def surface_page(record: RunRecord, index: int, label: str, plan: PlanPicture | 
     count = len(record.evaluation.surfaces)
     figure = _page(f"Measuring surface {index + 1} of {count}", record)
     s = record.evaluation.surfaces[index]
-    plan = plan if plan is not None and plan.picture is not None else render_surface(s, record.scene, label=label)
+    if plan is None or plan.picture is None:
+        plan = render_surface(s, record.scene, label=label, png=False)
     left, top = MARGIN * A4_IN[0], SURFACE_TOP * A4_IN[1]  # [in]
     draw_title_block(figure, s, label, left, top)
     width, height = plan.picture_in

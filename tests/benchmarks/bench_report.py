@@ -6,11 +6,13 @@ Usage::
 
 Runs ``kido simulate --bounces 0 --report`` on the scene once (default: the bundled office), then times, as the
 median of N repeats: ``read_run`` (what ``kido report DIR`` reads: results.json, the surface CSVs, the scene),
-``report_pdf`` as a whole (what ``kido simulate --report`` adds to a run), and each page kind drawn and written
-on its own. ``--profile`` prints cProfile's top 10 (cumulative) of one ``report_pdf``.
+``report_pdf`` as a whole as ``kido report DIR`` makes it (drawing each plan itself; ``kido simulate --report``
+gives it the PNGs' plans instead: ``bench_outputs.py`` times that), and each page kind drawn and written on its
+own. ``--profile`` prints cProfile's top 10 (cumulative) of one ``report_pdf``.
 
 Measured (docs/report.md, "Time"), 2-core CPU container, the office with its derived bands (21 surfaces, 25 pages),
-load average 3.8: report_pdf 4.9 s wall, 4.7 s CPU (of which the 21 surface pages 3.1 s); read_run 0.25 s.
+load average 3.8, with the plans drawn as vectors (dd567f1): report_pdf 4.9 s wall, 4.7 s CPU (of which the 21
+surface pages 3.1 s); read_run 0.25 s.
 """
 
 from __future__ import annotations
