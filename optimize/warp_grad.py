@@ -15,6 +15,12 @@ exact (tested against central differences with the same paths). What it leaves o
 * **Monte Carlo.** The indirect part is an estimate from ``samples`` paths per point; its gradient is that
   estimate's gradient (unbiased for the gradient of the mean, like the estimate itself).
 
+On the CPU (one thread per launch) the points and the recorded vertices are split into one chunk per core,
+launched concurrently; each chunk reads its own copy of the luminaire table's pose arrays, so its backward pass
+adds into its own gradient arrays (CPU atomics are a plain read-modify-write), and the chunks' gradients are
+added on the host (docs/optimize.md, "Cost of a step"). :func:`forward_together` and :func:`vjp_together`
+evaluate several models (the starts of a batched search) in one batch of launches.
+
 The model is valid for every pose: the device scene is ``pose_free`` (its kernels are specialised once on
 ``Features`` that hold for any pose), so moving a luminaire never needs a recompile.
 """
@@ -67,6 +73,8 @@ class IlluminanceModel:
         samples: Recorded paths per point for the indirect part.
         seed: Random seed of the recorded paths.
         device: "cpu", "cuda", "cuda:N" or "auto".
+        chunks: CPU only: chunks of the points and recorded vertices launched concurrently, each with its own
+            gradient arrays (None: one per core; 1: one launch per kernel). CUDA: always one launch.
     """
 
     def __init__(self, scene: Scene, *, bounces: int = DEFAULT_BOUNCES, samples: int = DEFAULT_RECORDED_PATHS,
