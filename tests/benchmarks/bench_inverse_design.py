@@ -37,7 +37,8 @@ import numpy as np
 
 from kido_warp.jobs import SimulateOptions, simulate_scene
 from kido_warp.optimize.catalogue import Product, load_catalogue
-from kido_warp.optimize.grids import Grid, best_grids, grid_scene, needed_dimming
+from kido_warp.optimize.grids import Grid, average_dimming, best_grids, grid_scene, needed_dimming
+from kido_warp.optimize.search import TRIM_GAIN
 from kido_warp.runtime import init_warp, resolve_device
 from kido_warp.scene.export import save_gltf
 from kido_warp.scene.gltf import load_scene
@@ -69,9 +70,11 @@ class Verified:
 
 def verify(grid: Grid, scene: Scene, product: Product, device: str, seed: int, folder: Path) -> Verified:
     """Step 3: ``kido simulate``'s run of the grid at its dimming (plus margin); once more at the dimming that
-    run says is needed if it failed."""
-    dimming, seconds, reason = min(1.0, grid.dimming * (1 + VERIFY_MARGIN)), 0.0, None
-    for attempt in range(2):
+    run says is needed if it failed; a passing grid is then re-dimmed on its run as the catalogue search's answers
+    are (``search._Search._redimmed``: the tightest average at limit + 2σ plus ``VERIFY_MARGIN``, verified
+    afresh, kept if it passes)."""
+    dimming, seconds, reason, passed = min(1.0, grid.dimming * (1 + VERIFY_MARGIN)), 0.0, None, None
+    for attempt in range(3):
         path = folder / f"{grid.product}_{grid.nx}x{grid.nz}_{attempt}" / "scene.gltf"
         path.parent.mkdir(parents=True)
         save_gltf(grid_scene(scene, product, grid.nx, grid.nz, dimming), path)
@@ -79,10 +82,16 @@ def verify(grid: Grid, scene: Scene, product: Product, device: str, seed: int, f
         run = simulate_scene(path, path.parent / "out", SimulateOptions(device=device, seed=seed))
         seconds += time.perf_counter() - start
         compliant = run.evaluation.verdict == "pass" and all(g.verdict == "pass" or g.UGR_L is None for g in run.glare)
+        if passed is not None:  # the re-dimmed run: kept if it passes
+            return Verified(grid, dimming if compliant else passed, None, seconds)
         if compliant:
-            return Verified(grid, dimming, None, seconds)
+            scale = average_dimming(run.evaluation) * (1 + VERIFY_MARGIN)
+            if not scale < 1 - TRIM_GAIN:
+                return Verified(grid, dimming, None, seconds)
+            passed, dimming = dimming, dimming * scale
+            continue
         need, reason = needed_dimming(run.evaluation, run.glare)
-        if need is None or need * dimming * (1 + VERIFY_MARGIN) > 1:
+        if attempt == 1 or need is None or need * dimming * (1 + VERIFY_MARGIN) > 1:
             break
         dimming = min(1.0, need * dimming * (1 + VERIFY_MARGIN))
     return Verified(grid, None, f"verification failed ({reason})", seconds)
