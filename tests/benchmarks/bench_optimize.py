@@ -94,7 +94,7 @@ def bench_cli(device: str, quick: bool) -> None:
     print(f"cli: kido optimize start.gltf --task {TASK} --device {device} (6 comets from one corner, defaults): "
           f"{wall:.1f} s wall, of it the optimiser {report['optimiser_time_s']:.1f} s (its verification "
           f"{after['time_s']:.1f} s, {after['samples']} samples) and the start's verification "
-          f"{before['time_s']:.1f} s; "
+          f"{before['time_s']:.1f} s ({before['samples']} samples); "
           f"{len(report['starts'])} starts, {report['total_steps']} steps, {report['evaluations']} evaluations, "
           f"{report['backward_passes']} backward passes; desks {after['workspace_verdict']} (room {after['verdict']}); "
           f"{load()}")
