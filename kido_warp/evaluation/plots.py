@@ -15,7 +15,6 @@ spacing (:data:`ISOLUX_NOISE_FRACTION`); converged or exact results are not smoo
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,7 +30,6 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox, TransformedBbox
 from numpy.typing import NDArray
-from PIL import Image
 
 from kido_warp.evaluation.checks import uniformity_check
 from kido_warp.evaluation.colormaps import ColorMapping, surface_mapping, uniformity_color
@@ -39,6 +37,7 @@ from kido_warp.evaluation.evaluation import Evaluation, SurfaceEvaluation
 from kido_warp.evaluation.glare import Glare
 from kido_warp.evaluation.labels import surface_label, surface_labels
 from kido_warp.evaluation.plan import PlanGeometry, draw_luminaires, plan_geometry
+from kido_warp.evaluation.png import RowStream, encode_png
 from kido_warp.evaluation.summary import (
     INFORMATIVE_COLUMNS,
     INFORMATIVE_WORDS,
@@ -66,8 +65,6 @@ DPI = 150
 """Resolution of the PNGs [dots per inch], which are also the report's pictures of the plans (printed 1:1)."""
 OVERVIEW_DPI = 100
 """Resolution of the overview sheet (a screen's page, not printed) [dots per inch]."""
-PNG_COMPRESSION = 3
-"""zlib level of the PNGs: 8 % larger files than the default 6 and 30 % less time to write them (the office)."""
 VALUE_FONT_PT = 7.0
 """Size of the values printed at the grid points [pt]; smaller grids get none rather than smaller digits."""
 MIN_VALUE_FONT_PT = 5.0
@@ -363,32 +360,44 @@ class PlanPicture:
     Attributes:
         png: The PNG file (the whole page, title block included); empty where not asked for.
         picture: The page below its title block (:func:`picture_top_in`: the plan, its colour bar and the
-            uniformity bar) as opaque RGBA [H, W, 4] (what renderers take), for the report, which writes the title
-            block as text of its own; None where not asked for.
+            uniformity bar) as compressed rows, for the report, which writes the title block as text of its own
+            and prints these bytes as they are (with a PNG, its own bytes from that row on: :mod:`.png`); None
+            where not asked for.
         dpi: The resolution of both [dots per inch].
     """
 
     png: bytes
-    picture: NDArray[np.uint8] | None
+    picture: RowStream | None
     dpi: float
 
     @property
     def picture_in(self) -> tuple[float, float]:
         """Width and height of :attr:`picture` [in] (0 × 0 without one)."""
-        h, w = self.picture.shape[:2] if self.picture is not None else (0, 0)
+        w, h = (self.picture.width, self.picture.height) if self.picture is not None else (0, 0)
         return w / self.dpi, h / self.dpi
+
+
+def surface_pixels(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
+                   dpi: float = DPI) -> NDArray[np.uint8]:
+    """A surface's plan page (:func:`draw_surface_plan`, sized by :func:`surface_figure_size`) rasterised at
+    ``dpi``: RGBA [H, W, 4], opaque."""
+    canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
+    draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())
 
 
 def render_surface(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
                    picture: bool = True, png: bool = True, dpi: float = DPI) -> PlanPicture:
-    """Draw a surface's plan page (:func:`surface_figure`) once, rasterised at ``dpi``: with ``png`` its PNG (else
-    empty: a report of its own), with ``picture`` the part below the title block for the report."""
-    canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
-    draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
-    canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
-    below = rgba[round(picture_top_in(s) * dpi):].copy() if picture else None
-    return PlanPicture(encode_png(rgba[..., :3], dpi) if png else b"", below, dpi)
+    """Draw a surface's plan page (:func:`surface_pixels`) once: with ``png`` its PNG (else empty: a report of its
+    own), with ``picture`` the part below the title block for the report."""
+    rgb = surface_pixels(s, scene, label=label, dpi=dpi)[..., :3]
+    top = round(picture_top_in(s) * dpi)
+    if png:
+        data, below = encode_png(rgb, dpi, split=top if picture else None)
+    else:
+        data, below = b"", RowStream.of(rgb[top:]) if picture else None
+    return PlanPicture(data, below, dpi)
 
 
 def draw_colour_bar(figure: Figure, mapping: ColorMapping, rect: tuple[float, float, float, float], *,
@@ -523,14 +532,7 @@ def _draw_table(figure: Figure, evaluation: Evaluation, labels: Sequence[str],
 
 
 def png_bytes(figure: Figure) -> bytes:
-    """The figure encoded as PNG, at its own resolution (:func:`encode_png`)."""
+    """The figure encoded as PNG, at its own resolution (:func:`.png.encode_png`)."""
     canvas = FigureCanvasAgg(figure)
     canvas.draw()
-    return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], figure.dpi)
-
-
-def encode_png(rgb: NDArray[np.uint8], dpi: float) -> bytes:
-    """An RGB image [H, W, 3] as a PNG file that states its resolution; zlib level :data:`PNG_COMPRESSION`."""
-    buffer = io.BytesIO()
-    Image.fromarray(rgb).save(buffer, format="png", compress_level=PNG_COMPRESSION, dpi=(dpi, dpi))
-    return buffer.getvalue()
+    return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], figure.dpi)[0]

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.backend_bases import RendererBase
+from matplotlib.backends.backend_pdf import Op, PdfFile
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from numpy.typing import NDArray
 
 from kido_warp.evaluation.labels import surface_labels
 from kido_warp.evaluation.plots import (
@@ -32,6 +32,7 @@ from kido_warp.evaluation.plots import (
     picture_top_in,
     render_surface,
 )
+from kido_warp.evaluation.png import RowStream
 from kido_warp.report.plan import CUT_HEIGHT_M, draw_observers, draw_room, draw_scale_bar, draw_surfaces
 from kido_warp.report.record import RunRecord
 from kido_warp.report.tables import (
@@ -259,17 +260,29 @@ def surface_page(record: RunRecord, index: int, label: str, plan: PlanPicture | 
 
 
 class Picture(Artist):
-    """An RGBA image [H, W, 4] with its lower left corner at ``corner`` [in], one pixel per dot of the figure's
-    resolution, handed to the renderer as it is: matplotlib's image artists would resample and convert it first,
-    which took 3× as long as writing it into the PDF."""
+    """A picture (:class:`kido_warp.evaluation.png.RowStream`) with its lower left corner at ``corner`` [in], one
+    pixel per dot of the figure's resolution. In a PDF its compressed rows are written as they are, as an inline
+    image of the page (PNG predictors, as a PNG's IDAT data): matplotlib's PDF backend would encode the pixels
+    again, with PIL's slow filter search (0.4 s for the office's 21 plans). Other renderers get its pixels."""
 
-    def __init__(self, rgba: NDArray[np.uint8], corner: tuple[float, float]) -> None:
+    def __init__(self, picture: RowStream, corner: tuple[float, float]) -> None:
         super().__init__()
-        self._rgba = rgba[::-1]  # renderers take rows bottom-up
+        self._picture = picture
         self._corner = corner
 
     def draw(self, renderer: RendererBase) -> None:
-        gc = renderer.new_gc()
-        x, y = self.get_figure(root=True).dpi_scale_trans.transform(self._corner)
-        renderer.draw_image(gc, x, y, self._rgba)
-        gc.restore()
+        figure = self.get_figure(root=True)
+        x, y = figure.dpi_scale_trans.transform(self._corner)
+        file = getattr(renderer, "file", None)  # a PDF renderer's file (also through matplotlib's MixedModeRenderer)
+        if not isinstance(file, PdfFile):
+            gc = renderer.new_gc()
+            rgb = self._picture.rgb()[::-1]  # renderers take rows bottom-up
+            renderer.draw_image(gc, x, y, np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)]))
+            gc.restore()
+            return
+        p = self._picture
+        scale = 72.0 / renderer.image_dpi  # [pt per pixel]: the figure's own resolution (a PDF is drawn at 72 dpi)
+        file.output(Op.gsave, p.width * scale, 0, 0, p.height * scale, x, y, Op.concat_matrix)
+        file.write(b"BI /W %d /H %d /CS /RGB /BPC 8 /F /Fl /DP << /Predictor 15 /Colors 3 /BitsPerComponent 8 "
+                   b"/Columns %d >> ID\n%b\nEI\n" % (p.width, p.height, p.width, p.data))
+        file.output(Op.grestore)

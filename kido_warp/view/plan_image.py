@@ -1,5 +1,5 @@
 """The panel's plan of one measuring surface: the PNGs' plan (room coordinates, luminaire symbols, colour scale of
-the surface's own range: :func:`kido_warp.evaluation.plots.draw_surface_plan`) drawn into an image so that it never
+the surface's own range: :func:`kido_warp.evaluation.plots.surface_pixels`) drawn into an image so that it never
 holds up the relight and publish loop.
 
 A plan takes a few hundred milliseconds of matplotlib, far longer than the first update after a move, and in a
@@ -22,13 +22,11 @@ from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from kido_warp.evaluation.evaluation import SurfaceEvaluation
 from kido_warp.evaluation.labels import surface_labels
-from kido_warp.evaluation.plots import draw_surface_plan, surface_figure_size
+from kido_warp.evaluation.plots import surface_pixels
 from kido_warp.scene.model import Scene
 
 if TYPE_CHECKING:  # not at run time: the drawing process imports this module and needs no more
@@ -52,11 +50,7 @@ NICENESS = 10
 def plan_image(s: SurfaceEvaluation, scene: Scene | None, *, label: str | None = None,
                dpi: float = DPI) -> NDArray[np.uint8]:
     """The plan page of surface ``s`` (luminaires of ``scene``; None: none) as an RGB image [H, W, 3]."""
-    figure = Figure(figsize=surface_figure_size(s), dpi=dpi)
-    canvas = FigureCanvasAgg(figure)
-    draw_surface_plan(figure, s, scene, label=label)
-    canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+    return surface_pixels(s, scene, label=label, dpi=dpi)[..., :3].copy()
 
 
 def posed(scene: Scene, poses: Sequence[LuminairePose]) -> Scene:

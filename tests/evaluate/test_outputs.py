@@ -181,8 +181,7 @@ def test_the_report_gets_the_very_plans_of_the_pngs(evaluated, monkeypatch, work
             page = np.asarray(png.convert("RGB"))
         assert png.info["dpi"] == pytest.approx((plots.DPI, plots.DPI), abs=0.1)
         top = round(plots.picture_top_in(s) * plan.dpi)
-        np.testing.assert_array_equal(plan.picture[..., :3], page[top:])  # the page below its title block
-        assert np.all(plan.picture[..., 3] == 255)
+        np.testing.assert_array_equal(plan.picture.rgb(), page[top:])  # the page below its title block
         assert plan.picture_in == pytest.approx((page.shape[1] / plots.DPI, (page.shape[0] - top) / plots.DPI))
 
 
