@@ -291,7 +291,8 @@ def optimise(
             evaluations are one batch of launches (each start its own model and BFGS state); False: one start
             after another. None: batched on CUDA, one after another on the CPU (docs/optimize.md, "Cost of a
             step": on the CPU the chunks already fill the cores, and the vmapped step takes the gradient of every
-            start at every step, rejected line-search steps included).
+            start at every step, rejected line-search steps included). Least-squares solvers ("lm") always run
+            one after another (their reverse-mode Jacobian would be a vmap inside the starts' vmap).
 
     Raises:
         KidoError: Bad input: nothing movable, infeasible constraints, no target, an unknown task or solver,
@@ -309,7 +310,8 @@ def optimise(
     coarse = coarsened(scene, resolution, average_resolution)
     optimistix_solver = make_solver(solver)
     layouts = start_layouts(space, starts, seed)
-    together = (batch_starts if batch_starts is not None else not _is_cpu(device)) and len(layouts) > 1
+    together = ((batch_starts if batch_starts is not None else not _is_cpu(device)) and len(layouts) > 1
+                and not _least_squares(optimistix_solver))
     results: list[StartResult] = []
     verification, rounds, evaluations, backward, miss = None, 0, 0, 0, (0.0, "")
     glare = _glare_term(coarse, task, requirements, weights, bounces, seed + PATHS_SEED_OFFSET, device)
@@ -356,6 +358,13 @@ def optimise(
              "rounds": rounds, "margin": margin, "miss": miss[1] if miss[0] > 0 else None, "glare_term": glare_on}
     return Solution(layout, layout.applied_to(scene), best.loss, best.result, stats, best.history, results, problem,
                     verification)
+
+
+def _least_squares(solver: Any) -> bool:
+    """Whether ``solver`` is an optimistix least-squares solver (it works on r, not on J)."""
+    import optimistix as optx
+
+    return isinstance(solver, optx.AbstractLeastSquaresSolver)
 
 
 def _is_cpu(device: str) -> bool:
@@ -555,7 +564,7 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
     def residuals(y, scale):
         return host_residuals(y) * scale
 
-    if isinstance(solver, optx.AbstractLeastSquaresSolver):
+    if _least_squares(solver):
         def fn(y, scale):
             return residuals(y, scale), None
 

@@ -119,6 +119,14 @@ def test_batched_starts_follow_the_one_by_one_paths():
     assert batched.stats["backward_passes"] > one.stats["backward_passes"]
 
 
+def test_least_squares_starts_run_one_by_one_even_when_batched():
+    """LM's reverse-mode Jacobian would nest a vmap inside the starts' vmap: its starts run one after another."""
+    solution = optimise(cornered(), vary=("position",), solver="lm", starts=2, max_steps=5, throw=False,
+                        verify=False, batch_starts=True, **{**FAST, "requirements": UNREACHABLE})
+    assert [s.steps for s in solution.starts] == [5, 5]
+    assert solution.stats["backward_passes"] > 0
+
+
 def test_the_final_layout_keeps_the_spacing_exactly():
     scene = convex_room("spot", task="R", positions=[(2.0, MOUNTING_HEIGHT, 2.0)] * 2)
     solution = optimise(scene, vary=("position",), limits=Limits(min_spacing_m=1.5), starts=1, max_steps=30,
