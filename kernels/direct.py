@@ -4,15 +4,14 @@ The backward pass stays enabled: the optimiser differentiates it w.r.t. luminair
 (``LuminaireTable`` arrays created with ``requires_grad``).
 """
 
-import functools
-
 import warp as wp
 
+from kido_warp.kernels.factory import kernel_factory
 from kido_warp.kernels.luminaire import make_luminaires_irradiance
 from kido_warp.types import Features, LuminaireTable, SceneGeometry
 
 
-@functools.cache
+@kernel_factory
 def make_direct_kernel(features: Features) -> wp.Kernel:
     """Kernel ``(geo, lum, first, stop, points, normals, e_out)``, one thread per point, specialised on ``features``.
 

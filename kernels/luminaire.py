@@ -17,10 +17,9 @@ passes its own normal; a path vertex on (two-sided) geometry passes the normal f
 ray. The result follows the channel convention of ``kido_warp.types``.
 """
 
-import functools
-
 import warp as wp
 
+from kido_warp.kernels.factory import kernel_factory
 from kido_warp.kernels.rays import make_occluded, ray_eps
 from kido_warp.types import (
     LUMINAIRE_DIRECTIONAL,
@@ -144,7 +143,7 @@ def opening_point(size: wp.vec3, shape: int, k: int, count: int) -> wp.vec3:
     return wp.vec3(x, y, w * size[2])
 
 
-@functools.cache
+@kernel_factory
 def make_luminaire_irradiance(features: Features, *, area: bool = False) -> wp.Function:
     """Irradiance func ``(geo, lum, l, p, n) -> wp.vec3`` from luminaire ``l``, specialised on ``features``.
 
@@ -234,7 +233,7 @@ def make_luminaire_irradiance(features: Features, *, area: bool = False) -> wp.F
     return luminaire_irradiance
 
 
-@functools.cache
+@kernel_factory
 def make_luminaires_irradiance(features: Features, *, area: bool = False) -> wp.Function:
     """Irradiance func ``(geo, lum, first, stop, p, n) -> wp.vec3`` summed over luminaires ``first … stop − 1``
     (additive: differentiable). ``(0, lum.count)`` sums every luminaire, ``(l, l + 1)`` is luminaire ``l`` alone,

@@ -1,16 +1,15 @@
 """Probe rays for scene checks: the distance to the first triangle along each ray (device code)."""
 
-import functools
-
 import warp as wp
 
+from kido_warp.kernels.factory import kernel_factory
 from kido_warp.kernels.rays import make_closest_hit
 from kido_warp.types import Features, SceneGeometry
 
 wp.set_module_options({"enable_backward": False})
 
 
-@functools.cache
+@kernel_factory
 def make_first_hit_kernel(features: Features) -> wp.Kernel:
     """The probe kernel of a scene: with ``features.cutouts`` the rays pass the open texels of cut-outs, as the
     simulation's rays do (a sanity check or a glare visibility must see what the light sees)."""

@@ -13,10 +13,9 @@ modes, and an open texel (alpha below the cutoff) lets the ray go on from just p
 Occlusion then needs the nearest hit rather than any hit: only scenes with cut-outs pay for it.
 """
 
-import functools
-
 import warp as wp
 
+from kido_warp.kernels.factory import kernel_factory
 from kido_warp.types import WRAP_CLAMP, WRAP_MIRROR, Features, SceneGeometry
 
 MAX_CUTOUT_PASSES = wp.constant(32)
@@ -133,13 +132,13 @@ def adj_occluded_by_solid(geo: SceneGeometry, p: wp.vec3, n: wp.vec3, target: wp
     pass
 
 
-@functools.cache
+@kernel_factory
 def make_closest_hit(features: Features) -> wp.Function:
     """The closest-hit func of a scene: ``closest_solid_hit`` with cut-outs, else Warp's plain query."""
     return closest_solid_hit if features.cutouts else closest_hit
 
 
-@functools.cache
+@kernel_factory
 def make_occluded(features: Features) -> wp.Function:
     """The occlusion func of a scene: ``occluded_by_solid`` with cut-outs, else ``occluded``."""
     return occluded_by_solid if features.cutouts else occluded

@@ -47,11 +47,11 @@ differentiable evaluation reads it as fixed data: Tape gradients are those of E_
 held, whose mean is the gradient of the sum.
 """
 
-import functools
 from dataclasses import dataclass
 
 import warp as wp
 
+from kido_warp.kernels.factory import kernel_factory
 from kido_warp.kernels.light_tree import select_light
 from kido_warp.kernels.luminaire import make_luminaire_irradiance, make_luminaires_irradiance
 from kido_warp.kernels.rays import make_closest_hit, make_occluded, ray_eps
@@ -83,13 +83,13 @@ class TraceOptions:
             raise ValueError(f"rr_start and tile_size must be ≥ 1, got {self.rr_start} and {self.tile_size}")
 
 
-@functools.cache
+@kernel_factory
 def tile_vector(options: TraceOptions) -> type:
     """Warp vector type with one float per tile slot (the reuse weights of one path)."""
     return wp.types.vector(length=options.tile_size, dtype=float)
 
 
-@functools.cache
+@kernel_factory
 def make_extend_path(options: TraceOptions, features: Features = Features()) -> wp.Function:
     """Func ``(geo, seed, point, sample, bounce, pos, nrm, thr) -> (alive, pos, nrm, thr)``: one step of a path.
 
@@ -128,7 +128,7 @@ def make_extend_path(options: TraceOptions, features: Features = Features()) -> 
     return extend_path
 
 
-@functools.cache
+@kernel_factory
 def make_connection_density(features: Features) -> wp.Function:
     """Func ``(geo, m, n, x, nx, test_visibility) -> float``: g(x) = V cos θ_m cos θ_x / r², the (unnormalised)
     density with which the measuring point (m, normal n) samples the path vertex x (normal nx, flipped toward
@@ -156,7 +156,7 @@ def make_connection_density(features: Features) -> wp.Function:
     return connection_density
 
 
-@functools.cache
+@kernel_factory
 def make_tile_densities(features: Features, options: TraceOptions) -> wp.Function:
     """Func ``(geo, points, normals, tile_points, first, count, i, x, nx) -> (tile vector g, total)``.
 
@@ -187,7 +187,7 @@ def make_tile_densities(features: Features, options: TraceOptions) -> wp.Functio
     return tile_densities
 
 
-@functools.cache
+@kernel_factory
 def make_vertex_irradiance(features: Features) -> wp.Function:
     """Func ``(geo, lum, tree, first, stop, light, pdf, p, n) -> wp.vec3``: next-event estimate of the
     irradiance from luminaires ``first … stop − 1`` at a path vertex (p, one-sided normal n), point model.
@@ -218,7 +218,7 @@ def make_vertex_irradiance(features: Features) -> wp.Function:
     return vertex_irradiance
 
 
-@functools.cache
+@kernel_factory
 def make_vertex_nee(features: Features) -> wp.Function:
     """Func ``(geo, lum, tree, seed, point, sample, bounce, p, n) -> wp.vec3``: next-event estimate of every
     luminaire's irradiance at the vertex (p, n) reached by ray ``bounce`` of the path (its light selection, if
@@ -237,7 +237,7 @@ def make_vertex_nee(features: Features) -> wp.Function:
     return vertex_nee
 
 
-@functools.cache
+@kernel_factory
 def make_path_continuation(features: Features, options: TraceOptions) -> wp.Function:
     """Func ``(geo, lum, tree, seed, point, sample, bounces, pos, nrm, thr) -> wp.vec3``: a path's estimate
     from its first vertex (pos, nrm, throughput thr) on: next-event estimation there and at every later vertex.
@@ -261,7 +261,7 @@ def make_path_continuation(features: Features, options: TraceOptions) -> wp.Func
     return path_continuation
 
 
-@functools.cache
+@kernel_factory
 def make_path_contribution(features: Features, options: TraceOptions) -> wp.Function:
     """Func ``(geo, lum, tree, points, normals, tile_points, first, count, i, seed, sample, bounces) -> tile vector``.
 
@@ -292,7 +292,7 @@ def make_path_contribution(features: Features, options: TraceOptions) -> wp.Func
     return path_contribution
 
 
-@functools.cache
+@kernel_factory
 def make_fused_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
     """Kernel adding per-sample indirect illuminance estimates [lx] and their squares, one thread per tile.
 
@@ -350,7 +350,7 @@ def make_fused_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
     return trace_fused
 
 
-@functools.cache
+@kernel_factory
 def make_sample_kernel(features: Features, options: TraceOptions) -> wp.Kernel:
     """Kernel writing every path's reuse densities and estimate scale, one thread per path (for GPUs).
 
@@ -459,7 +459,7 @@ def add_contributions(
     sumsq_out[row] = sumsq_out[row] + s2
 
 
-@functools.cache
+@kernel_factory
 def make_record_kernel(features: Features, options: TraceOptions, store: bool) -> wp.Kernel:
     """Kernel walking the paths k = 0 … samples − 1 of every point without evaluating any luminaire.
 
@@ -530,7 +530,7 @@ def make_record_kernel(features: Features, options: TraceOptions, store: bool) -
     return record_paths
 
 
-@functools.cache
+@kernel_factory
 def make_path_evaluation_kernel(features: Features, options: TraceOptions, differentiable: bool) -> wp.Kernel:
     """Kernel evaluating the luminaire terms on recorded paths: every vertex adds
     ``weight · c_j · lux(throughput ∘ E_dir(vertex))`` to each point j of its path's tile, c_j being the path's
