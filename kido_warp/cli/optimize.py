@@ -184,9 +184,10 @@ def optimize(
     else:
         solution = optimise(model, task, throw=False, limits=limits, fixed=fix or (), starts=starts,
                             requirements=table, objective=objective, power_W=power_W, **common)
-    console.print("verifying the start layout as the optimised one was: a fresh simulation (kido simulate --seed "
-                  f"{seed}{'' if verify_samples is None else f' --samples {verify_samples}'})")
-    before = verify_layout(model, task, table, samples=verify_samples, bounces=bounces, seed=seed,
+    start_samples = START_SAMPLES if verify_samples is None else verify_samples
+    console.print(f"simulating the start layout for the comparison (kido simulate --seed {seed} --samples "
+                  f"{start_samples})", soft_wrap=True)
+    before = verify_layout(model, task, table, samples=start_samples, bounces=bounces, seed=seed,
                            device=solution.problem.model.device)
     after = solution.verification
     total_s = time.perf_counter() - start
@@ -215,6 +216,13 @@ def optimize(
     stdout.print(f"{stats['total_steps']} steps over {stats['starts']} starts ({stats['evaluations']} evaluations) "
                  f"in {stats['time_s']:.1f} s on {solution.problem.model.device}; total {total_s:.1f} s")
     stdout.print(f"wrote {len(written)} files to {out}/")
+
+
+START_SAMPLES = 32
+"""Indirect samples per point of the start layout's run (the "before" of the comparison) when the verification
+follows kido simulate's stop rule: the start is only compared, never declared compliant, and a start far from
+compliance can keep that rule going to its cap (867 s of a 1,140 s default run on the CPU, for the office's
+clustered start). Its verdicts carry their error bars and may read "uncertain"."""
 
 
 def _scene_watts(scene: Scene) -> list[float]:

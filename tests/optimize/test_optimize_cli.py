@@ -115,6 +115,23 @@ def assert_rejected(code: int, stderr: str, message: str, out: Path) -> None:
     assert not out.exists()
 
 
+def test_the_start_is_simulated_with_a_fixed_budget_under_the_stop_rule(scenes, tmp_path: Path, monkeypatch,
+                                                                         capsys) -> None:
+    """Without --verify-samples the result follows kido simulate's stop rule, the start (only compared) a fixed
+    START_SAMPLES: a start far from compliance would keep the rule going to its cap."""
+    from kido_warp.cli.optimize import START_SAMPLES
+
+    options = [o for o in FAST if o not in ("--verify-samples", "16")]
+    out = tmp_path / "out"
+    code, _, stderr = kido(monkeypatch, capsys, "optimize", scenes["good"], "--out", out, "--starts", 1,
+                           "--max-steps", 5, *options, scenes["requirements"])
+    assert code == 0, stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["before"]["samples"] == START_SAMPLES
+    assert report["after"]["samples"] != START_SAMPLES  # the stop rule's own count
+    assert f"--samples {START_SAMPLES}" in stderr
+
+
 @pytest.mark.parametrize("case", BAD_INPUTS)
 def test_bad_input(case: str, scenes, tmp_path: Path, monkeypatch, capsys) -> None:
     options, message = BAD_INPUTS[case]
