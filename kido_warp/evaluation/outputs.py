@@ -18,6 +18,7 @@ worker processes while this one formats the CSVs and makes the report from the p
 
 from __future__ import annotations
 
+import gc
 import json
 import multiprocessing
 import os
@@ -279,11 +280,14 @@ def png_renderer(job: PngJob | None) -> Iterator[Rendered]:
         yield Rendered(job)
         return
     _JOB = job
+    gc.freeze()  # the workers' garbage collections skip what they inherit: no copy-on-write of all its pages
     try:
         with multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_interrupts) as pool:
+            gc.unfreeze()  # here, once they are forked
             pending = [pool.apply_async(_render, (k,)) for k in range(len(job))]  # queued in order
             yield Rendered(job, lambda k: pending[k].get())
     finally:
+        gc.unfreeze()
         _JOB = None
 
 
