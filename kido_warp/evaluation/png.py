@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 LEVEL = 3
-"""zlib level: 6 % larger files than level 6, in half the time."""
+"""zlib level: files 6 % larger than PIL's default (level 6 and its filter search), written in 30 % of its time."""
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
