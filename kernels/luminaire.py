@@ -144,7 +144,7 @@ def opening_point(size: wp.vec3, shape: int, k: int, count: int) -> wp.vec3:
 
 
 @kernel_factory
-def make_luminaire_irradiance(features: Features, *, area: bool = False) -> wp.Function:
+def make_luminaire_irradiance(features: Features, *, area: bool = False, visibility: str = "trace") -> wp.Function:
     """Irradiance func ``(geo, lum, l, p, n) -> wp.vec3`` from luminaire ``l``, specialised on ``features``.
 
     Point model: E = I(ω) · scale · weights · max(cos θ, 0) / max(r², R2_MIN_M2) · visibility, with ω the
@@ -158,7 +158,16 @@ def make_luminaire_irradiance(features: Features, *, area: bool = False) -> wp.F
     field keeps the point model). Measuring points use it; next-event estimation at path vertices should
     keep the default point model (AREA_SAMPLES times fewer shadow rays; the references treat luminaires as
     points).
+
+    ``visibility`` (point model only) separates the shadow ray from the light, for the differentiable evaluation
+    of recorded paths, whose Tape would otherwise replay every BVH query in its backward pass: ``"record"`` gives
+    ``(geo, lum, l, p, n) -> (wp.vec3, bool)``, the irradiance and whether the light reaches (p, n) (False only
+    where a shadow ray is cast and blocked; forward only), and ``"read"`` gives
+    ``(geo, lum, l, p, n, seen) -> wp.vec3``, the irradiance with that answer given instead of traced (bitwise
+    the same value at the pose it was recorded at).
     """
+    if visibility not in ("trace", "record", "read") or (visibility != "trace" and area):
+        raise ValueError(f"visibility {visibility!r} (area {area}): 'trace', or 'record'/'read' for the point model")
     area_sampling = area and features.has_area
     blocked = make_occluded(features)
 
@@ -208,29 +217,70 @@ def make_luminaire_irradiance(features: Features, *, area: bool = False) -> wp.F
         return total / float(count)
 
     @wp.func
+    def point_source(geo: SceneGeometry, lum: LuminaireTable, l: int, kind: int, q: wp.quat, p: wp.vec3,
+                     n: wp.vec3):
+        """Point model of luminaire ``l`` at (p, n): (I · cos θ / r² per unit scale, or cos θ for a directional
+        light; no visibility) and the target of its shadow ray."""
+        value = float(0.0)
+        target = lum.pos[l]
+        if wp.static(features.has_directional):
+            if kind == LUMINAIRE_DIRECTIONAL:
+                wi = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))  # toward the light: opposite its travel
+                value = wp.max(wp.dot(n, wi), 0.0)
+                target = p + wi * geo.ray_max
+        if kind != LUMINAIRE_DIRECTIONAL:
+            value = source_value(lum, l, kind, q, lum.pos[l], p, n)
+        return value, target
+
+    @wp.func
     def luminaire_irradiance(geo: SceneGeometry, lum: LuminaireTable, l: int, p: wp.vec3, n: wp.vec3) -> wp.vec3:
         kind = lum.kind[l]
         q = wp.normalize(lum.rot[l])
         eps = float(0.0)
         if wp.static(features.occlusion):
             eps = ray_eps(geo, p)
-        value = float(0.0)  # I · cos θ / r² per unit scale, or cos θ for a directional light
-        if wp.static(features.has_directional):
-            if kind == LUMINAIRE_DIRECTIONAL:
-                wi = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))  # toward the light: opposite its travel
-                value = visible_value(geo, wp.max(wp.dot(n, wi), 0.0), p, n, p + wi * geo.ray_max, eps)
-        if kind != LUMINAIRE_DIRECTIONAL:
-            near = bool(False)
-            if wp.static(area_sampling):
+        value = float(0.0)
+        near = bool(False)
+        if wp.static(area_sampling):
+            if kind != LUMINAIRE_DIRECTIONAL:
                 d = lum.pos[l] - p
                 near = wp.dot(d, d) < lum.near_dist[l] * lum.near_dist[l]
                 if near:
                     value = opening_value(geo, lum, l, kind, q, p, n, eps)
-            if not near:
-                value = visible_value(geo, source_value(lum, l, kind, q, lum.pos[l], p, n), p, n, lum.pos[l], eps)
+        if not near:
+            unshadowed, target = point_source(geo, lum, l, kind, q, p, n)
+            value = visible_value(geo, unshadowed, p, n, target, eps)
         return lum.weights[l] * (lum.scale[l] * value)
 
-    return luminaire_irradiance
+    @wp.func
+    def luminaire_irradiance_recorded(geo: SceneGeometry, lum: LuminaireTable, l: int, p: wp.vec3, n: wp.vec3):
+        """(``luminaire_irradiance``, point model, and whether its light reaches (p, n)): the answer is False only
+        where a shadow ray is cast (some light, geometry that can occlude) and blocked."""
+        q = wp.normalize(lum.rot[l])
+        unshadowed, target = point_source(geo, lum, l, lum.kind[l], q, p, n)
+        seen = bool(True)
+        if wp.static(features.occlusion):
+            if unshadowed > 0.0:
+                seen = not blocked(geo, p, n, target, ray_eps(geo, p))
+        value = unshadowed
+        if not seen:
+            value = 0.0
+        return lum.weights[l] * (lum.scale[l] * value), seen
+
+    @wp.func
+    def luminaire_irradiance_seen(geo: SceneGeometry, lum: LuminaireTable, l: int, p: wp.vec3, n: wp.vec3,
+                                  seen: bool) -> wp.vec3:
+        """``luminaire_irradiance`` (point model) with the shadow ray's answer given: ``seen`` from
+        ``luminaire_irradiance_recorded`` at the same pose (bitwise the same value, no ray)."""
+        unshadowed, _target = point_source(geo, lum, l, lum.kind[l], wp.normalize(lum.rot[l]), p, n)
+        value = unshadowed
+        if not seen:
+            value = 0.0
+        return lum.weights[l] * (lum.scale[l] * value)
+
+    if visibility == "trace":
+        return luminaire_irradiance
+    return luminaire_irradiance_recorded if visibility == "record" else luminaire_irradiance_seen
 
 
 @kernel_factory

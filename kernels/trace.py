@@ -187,17 +187,51 @@ def make_tile_densities(features: Features, options: TraceOptions) -> wp.Functio
     return tile_densities
 
 
+VISIBILITY_MODES = ("trace", "record", "read")
+"""Shadow rays at path vertices: traced, traced and their answers recorded into a visibility array (forward
+only), or read from it instead of traced (``make_vertex_irradiance``)."""
+
+
+def visibility_slots(features: Features, first: int, stop: int, directional_count: int) -> int:
+    """Luminaires ``make_vertex_irradiance`` evaluates per vertex for luminaires ``first … stop − 1``: the
+    entries per vertex of a visibility array. Slot s is luminaire first + s; with light selection, directional
+    luminaire s of the light tree for s < ``directional_count`` and the selected luminaire in the last slot."""
+    if features.light_selection:
+        return (directional_count if features.has_directional else 0) + 1
+    return stop - first
+
+
+@wp.func
+def flag(b: bool) -> wp.uint8:
+    """1 for True, 0 for False."""
+    value = wp.uint8(0)
+    if b:
+        value = wp.uint8(1)
+    return value
+
+
 @kernel_factory
-def make_vertex_irradiance(features: Features) -> wp.Function:
+def make_vertex_irradiance(features: Features, visibility: str = "trace") -> wp.Function:
     """Func ``(geo, lum, tree, first, stop, light, pdf, p, n) -> wp.vec3``: next-event estimate of the
     irradiance from luminaires ``first … stop − 1`` at a path vertex (p, one-sided normal n), point model.
 
     Without ``features.light_selection``: their exact sum. With it: E_light / pdf when the selected luminaire
     ``light`` is in the range, plus every directional luminaire of the range exactly (``light`` −1: none).
     Additive in the luminaire terms (differentiable with ``light`` and ``pdf`` held).
+
+    ``visibility`` (``VISIBILITY_MODES``): ``"record"`` gives ``(…, p, n, seen_out, base) -> wp.vec3``, the
+    same estimate, which also writes whether each evaluated luminaire's light reaches the vertex (1) or is
+    shadowed (0) into ``seen_out[base + slot]`` (slots: :func:`visibility_slots`; 1 for a slot without a
+    luminaire); ``"read"`` gives ``(…, p, n, seen, base) -> wp.vec3``, the estimate with those answers read
+    instead of traced: bitwise the traced estimate at the poses they were recorded at, with no BVH query for a
+    Tape's backward pass to replay.
     """
+    if visibility not in VISIBILITY_MODES:
+        raise ValueError(f"visibility must be one of {VISIBILITY_MODES}, got {visibility!r}")
     luminaires_irradiance = make_luminaires_irradiance(features)
     luminaire_irradiance = make_luminaire_irradiance(features)
+    luminaire_recorded = make_luminaire_irradiance(features, visibility="record")
+    luminaire_seen = make_luminaire_irradiance(features, visibility="read")
 
     @wp.func
     def vertex_irradiance(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
@@ -215,7 +249,56 @@ def make_vertex_irradiance(features: Features) -> wp.Function:
             e = luminaires_irradiance(geo, lum, first, stop, p, n)
         return e
 
-    return vertex_irradiance
+    @wp.func
+    def vertex_irradiance_recorded(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
+                                   light: int, pdf: float, p: wp.vec3, n: wp.vec3, seen_out: wp.array[wp.uint8],
+                                   base: int) -> wp.vec3:
+        e = wp.vec3(0.0)
+        if wp.static(features.light_selection):
+            last = int(0)  # the selected luminaire's slot
+            if wp.static(features.has_directional):
+                last = tree.directional_count
+                for i in range(tree.directional_count):
+                    l = tree.directional[i]
+                    seen_out[base + i] = wp.uint8(1)
+                    if l >= first and l < stop:
+                        e_l, seen = luminaire_recorded(geo, lum, l, p, n)
+                        e += e_l
+                        seen_out[base + i] = flag(seen)
+            seen_out[base + last] = wp.uint8(1)
+            if light >= first and light < stop and pdf > 0.0:
+                e_l, seen = luminaire_recorded(geo, lum, light, p, n)
+                e += e_l / pdf
+                seen_out[base + last] = flag(seen)
+        else:
+            for l in range(first, stop):
+                e_l, seen = luminaire_recorded(geo, lum, l, p, n)
+                e += e_l
+                seen_out[base + l - first] = flag(seen)
+        return e
+
+    @wp.func
+    def vertex_irradiance_seen(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
+                               light: int, pdf: float, p: wp.vec3, n: wp.vec3, seen: wp.array[wp.uint8],
+                               base: int) -> wp.vec3:
+        e = wp.vec3(0.0)
+        if wp.static(features.light_selection):
+            last = int(0)
+            if wp.static(features.has_directional):
+                last = tree.directional_count
+                for i in range(tree.directional_count):
+                    l = tree.directional[i]
+                    if l >= first and l < stop:
+                        e += luminaire_seen(geo, lum, l, p, n, seen[base + i] != wp.uint8(0))
+            if light >= first and light < stop and pdf > 0.0:
+                e += luminaire_seen(geo, lum, light, p, n, seen[base + last] != wp.uint8(0)) / pdf
+        else:
+            for l in range(first, stop):
+                e += luminaire_seen(geo, lum, l, p, n, seen[base + l - first] != wp.uint8(0))
+        return e
+
+    modes = {"trace": vertex_irradiance, "record": vertex_irradiance_recorded, "read": vertex_irradiance_seen}
+    return modes[visibility]
 
 
 @kernel_factory
@@ -531,7 +614,8 @@ def make_record_kernel(features: Features, options: TraceOptions, store: bool) -
 
 
 @kernel_factory
-def make_path_evaluation_kernel(features: Features, options: TraceOptions, differentiable: bool) -> wp.Kernel:
+def make_path_evaluation_kernel(features: Features, options: TraceOptions, differentiable: bool,
+                                visibility: str = "trace") -> wp.Kernel:
     """Kernel evaluating the luminaire terms on recorded paths: every vertex adds
     ``weight · c_j · lux(throughput ∘ E_dir(vertex))`` to each point j of its path's tile, c_j being the path's
     reuse weights and E_dir the light of luminaires ``first … stop − 1`` (``make_vertex_irradiance``: with
@@ -544,8 +628,16 @@ def make_path_evaluation_kernel(features: Features, options: TraceOptions, diffe
     restricted to those luminaires (float32 rounding apart). Only the luminaire terms are evaluated here, so with
     ``differentiable`` a Tape over this launch gives exact gradients w.r.t. the ``LuminaireTable`` arrays for
     the fixed paths.
+
+    ``visibility``: ``"record"`` (forward only) also writes the shadow rays' answers into ``seen`` (``slots``
+    entries per vertex of the launch, :func:`visibility_slots`); ``"read"`` takes them from ``seen`` instead of
+    tracing, so that a Tape's backward pass replays no BVH query: record the launch with ``"read"`` on the Tape
+    and run it with ``"record"`` (the same values). With ``"trace"`` ``seen`` and ``slots`` are unused.
     """
-    irradiance = make_vertex_irradiance(features)  # point model at path vertices, as the tracer's NEE
+    if visibility not in VISIBILITY_MODES or (visibility == "record" and differentiable):
+        raise ValueError(f"visibility {visibility!r} (differentiable {differentiable}): one of {VISIBILITY_MODES}, "
+                         "'record' forward only")
+    irradiance = make_vertex_irradiance(features, visibility)  # point model at path vertices, as the tracer's NEE
     slot_floats = tile_vector(options)
 
     @wp.kernel(enable_backward=differentiable, module="unique")
@@ -567,6 +659,8 @@ def make_path_evaluation_kernel(features: Features, options: TraceOptions, diffe
         vertex_path: wp.array[int],
         vertex_light: wp.array[int],
         vertex_pdf: wp.array[float],
+        seen: wp.array[wp.uint8],
+        slots: int,
         samples: int,
         sample_stride: int,
         weight: float,
@@ -585,13 +679,16 @@ def make_path_evaluation_kernel(features: Features, options: TraceOptions, diffe
         if wp.static(features.light_selection):  # the arrays are dummies otherwise
             light = vertex_light[v]
             pdf = vertex_pdf[v]
-        e = weight * wp.dot(wp.cw_mul(vertex_throughput[v],
-                                      irradiance(geo, lum, tree, first, stop, light, pdf, vertex_pos[v],
-                                                 vertex_normal[v])),
-                            lum.lux_weights)
+        if wp.static(visibility != "trace"):
+            e_dir = irradiance(geo, lum, tree, first, stop, light, pdf, vertex_pos[v], vertex_normal[v], seen,
+                               v * slots)
+        else:
+            e_dir = irradiance(geo, lum, tree, first, stop, light, pdf, vertex_pos[v], vertex_normal[v])
+        e = weight * wp.dot(wp.cw_mul(vertex_throughput[v], e_dir), lum.lux_weights)
         count = tile_bounds[t + 1] - first_member
         for j in range(wp.static(options.tile_size)):  # unrolled: an index-dependent body in a dynamic loop
             if j < count:  # would be replayed wrongly by the backward pass (docs/design.md, Warp: dynamic loops)
                 wp.atomic_add(e_out, row + tile_points[first_member + j], c[j] * e)
 
     return evaluate_paths
+

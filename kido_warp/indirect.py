@@ -32,6 +32,7 @@ from kido_warp.kernels.trace import (
     make_record_kernel,
     make_sample_kernel,
     tile_vector,
+    visibility_slots,
 )
 from kido_warp.types import LuminaireTable
 
@@ -43,6 +44,8 @@ the samples of a batch are traced in launches of as many samples as fit (256 MiB
 office)."""
 VERTEX_BYTES = 3 * 12 + 4
 """Device memory per recorded path vertex [B]: position, normal, throughput (vec3 each) and path (int32)."""
+TAPED_BLOCK_DIM = 256
+"""Block size of an evaluation launch recorded on a Tape without running (``wp.launch``'s default)."""
 SELECTION_BYTES = 3 * 4
 """More per vertex with light selection [B]: its uniform, selected luminaire and selection probability."""
 
@@ -312,9 +315,17 @@ class PathCache:
         per_vertex = VERTEX_BYTES + (SELECTION_BYTES if self.scene.features.light_selection else 0)
         return self.vertex_count * per_vertex + self.path_weights.shape[0] * 4 * self.options.tile_size
 
+    def visibility_slots(self, first: int = 0, stop: int | None = None) -> int:
+        """Shadow-ray answers per vertex that :meth:`evaluate` records in ``seen`` for luminaires ``first … stop − 1``
+        (default: all): the luminaires evaluated at a vertex (with light selection: the directional ones + 1)."""
+        scene = self.scene
+        stop = int(scene.luminaires.count) if stop is None else stop
+        return visibility_slots(scene.features, first, stop, int(scene.light_tree.directional_count))
+
     def evaluate(self, e_out: wp.array, luminaires: LuminaireTable | None = None, *,
                  luminaire: int | None = None, differentiable: bool = True,
-                 vertices: tuple[int, int] | None = None) -> None:
+                 vertices: tuple[int, int] | None = None, seen: wp.array | None = None,
+                 tape: wp.Tape | None = None) -> None:
         """Add the recorded paths' indirect illuminance [lx] into ``e_out`` (float32).
 
         With ``luminaire`` None: the mean over samples of every luminaire's light, ``e_out`` of shape
@@ -324,6 +335,12 @@ class PathCache:
         ``luminaires`` defaults to the scene's table (evaluated as it is now); ``differentiable`` False uses the
         forward-only build of the kernel. ``vertices`` = (start, stop) evaluates those recorded vertices only (a
         chunk: chunks of one ``e_out`` race on the CPU, each needs its own ``e_out``, summed afterwards).
+
+        ``seen`` (uint8, at least :meth:`visibility_slots` entries per evaluated vertex) with ``tape``: for a Tape's
+        backward pass without BVH queries. The light is computed by a launch that traces the shadow rays once and
+        writes their answers into ``seen``, recorded on no Tape; ``tape`` records for its backward pass the
+        differentiable launch that reads them instead (not run: its values are the same), whether or not it is
+        the active Tape. Without occlusion (nothing to record) ``tape`` records the plain differentiable launch.
         """
         v0, v1 = (0, self.vertex_count) if vertices is None else vertices
         if v1 <= v0:
@@ -334,17 +351,27 @@ class PathCache:
         count = int(scene.luminaires.count)
         first, stop = (0, count) if luminaire is None else (int(luminaire), int(luminaire) + 1)
         stride, weight = (0, 1.0 / self.samples) if luminaire is None else (scene.point_count, 1.0)
-        wp.launch(
-            make_path_evaluation_kernel(scene.features, self.options, differentiable),
-            dim=v1 - v0,
-            inputs=[scene.geometry, luminaires if luminaires is not None else scene.luminaires, scene.light_tree,
-                    first, stop, tiles.bounds_d, tiles.members_d, tiles.point_tile_d, self.path_weights,
-                    self.vertex_pos[rows], self.vertex_normal[rows], self.vertex_throughput[rows],
-                    self.vertex_path[rows], self.vertex_light[selected], self.vertex_pdf[selected], self.samples,
-                    stride, weight],
-            outputs=[e_out],
-            device=scene.device,
-        )
+        table = luminaires if luminaires is not None else scene.luminaires
+        if (seen is None) != (tape is None):
+            raise ValueError("seen and tape come together")
+        recorded = tape is not None and scene.features.occlusion
+        slots = self.visibility_slots(first, stop) if recorded else 0
+        if recorded and seen.shape[0] < (v1 - v0) * slots:
+            raise ValueError(f"seen has {seen.shape[0]} entries, {(v1 - v0) * slots} needed")
+        if not recorded:
+            seen = wp.empty(0, dtype=wp.uint8, device=scene.device)
+        inputs = [scene.geometry, table, scene.light_tree, first, stop, tiles.bounds_d, tiles.members_d,
+                  tiles.point_tile_d, self.path_weights, self.vertex_pos[rows], self.vertex_normal[rows],
+                  self.vertex_throughput[rows], self.vertex_path[rows], self.vertex_light[selected],
+                  self.vertex_pdf[selected], seen, slots, self.samples, stride, weight]
+        if tape is None:  # recorded as usual by an active Tape
+            wp.launch(make_path_evaluation_kernel(scene.features, self.options, differentiable), dim=v1 - v0,
+                      inputs=inputs, outputs=[e_out], device=scene.device)
+            return
+        run = make_path_evaluation_kernel(scene.features, self.options, not recorded, "record" if recorded else "trace")
+        wp.launch(run, dim=v1 - v0, inputs=inputs, outputs=[e_out], device=scene.device, record_tape=False)
+        taped = make_path_evaluation_kernel(scene.features, self.options, True, "read" if recorded else "trace")
+        tape.record_launch(taped, v1 - v0, 0, inputs, [e_out], scene.device, TAPED_BLOCK_DIM)
 
 
 def _tiles_for(scene: DeviceScene, options: TraceOptions, tiles: ReuseTiles | None) -> ReuseTiles:

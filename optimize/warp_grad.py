@@ -42,6 +42,9 @@ from kido_warp.scene.layout import Layout
 from kido_warp.scene.model import Scene
 from kido_warp.types import LuminaireTable
 
+MAX_VISIBILITY_BYTES = 1 << 28
+"""Default cap of :class:`IlluminanceModel`'s shadow-ray answers (256 MiB: 3.5 × 10⁷ vertices of 8 luminaires)."""
+
 
 class HostFunction(Protocol):
     """A NumPy function with a vector-Jacobian product: what the JAX and PyTorch bridges wrap
@@ -75,10 +78,15 @@ class IlluminanceModel:
         device: "cpu", "cuda", "cuda:N" or "auto".
         chunks: CPU only: chunks of the points and recorded vertices launched concurrently, each with its own
             gradient arrays (None: one per core; 1: one launch per kernel). CUDA: always one launch.
+        visibility_bytes: Most memory [B] for the recorded paths' shadow-ray answers (one byte per recorded vertex
+            and luminaire evaluated there: ``PathCache.visibility_slots``), written by the forward evaluation and
+            read by the backward pass instead of replaying the BVH queries (``PathCache.evaluate``'s ``seen``);
+            above it (or 0) the backward pass replays them, as before (the same values and gradients, slower).
     """
 
     def __init__(self, scene: Scene, *, bounces: int = DEFAULT_BOUNCES, samples: int = DEFAULT_RECORDED_PATHS,
-                 seed: int = 0, device: str = DEFAULT_DEVICE, chunks: int | None = None) -> None:
+                 seed: int = 0, device: str = DEFAULT_DEVICE, chunks: int | None = None,
+                 visibility_bytes: int = MAX_VISIBILITY_BYTES) -> None:
         self.device = resolve_device(device)
         ds = DeviceScene.from_scene(scene, device=self.device, bounces=bounces, requires_grad=True, pose_free=True)
         self.device_scene = ds
@@ -89,6 +97,12 @@ class IlluminanceModel:
         n = ds.point_count
         self._rows = self._light.ranges(n)
         self._vertices = self._light.ranges(self._paths.vertex_count if self._paths is not None else 0)
+        self._slots, self._seen = 0, None
+        if self._paths is not None and ds.features.occlusion:
+            slots = self._paths.visibility_slots()
+            if 0 < self._paths.vertex_count * slots <= visibility_bytes:
+                self._slots = slots
+                self._seen = wp.empty(self._paths.vertex_count * slots, dtype=wp.uint8, device=self.device)
         self._tables = [ds.luminaires, *(_private_table(ds.luminaires) for _ in self._rows[1:])]
         self._e_direct = wp.zeros(n, dtype=wp.vec3, device=self.device, requires_grad=True)
         self._adj_indirect = wp.zeros(n, dtype=float, device=self.device)
@@ -104,6 +118,11 @@ class IlluminanceModel:
     def chunks(self) -> int:
         """Chunks of the points and recorded vertices evaluated concurrently (CPU: one per core; CUDA: 1)."""
         return len(self._rows)
+
+    @property
+    def visibility_nbytes(self) -> int:
+        """Memory held for the recorded paths' shadow-ray answers [B] (0: they are traced inside the Tape)."""
+        return self._seen.shape[0] if self._seen is not None else 0
 
     @property
     def point_count(self) -> int:
@@ -156,12 +175,17 @@ class IlluminanceModel:
         self._pending = inputs
         return True
 
-    def _forward_chunk(self, k: int) -> None:
+    def _forward_chunk(self, tape: wp.Tape, k: int) -> None:
         """Chunk k: the direct light of its points and the recorded paths' light of its vertices, on its own
         luminaire table (own gradient arrays) into its own indirect sum."""
         self._light.direct(self._e_direct, luminaires=self._tables[k], rows=self._rows[k])
         if self._paths is not None:
-            self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=self._vertices[k])
+            v0, v1 = self._vertices[k]
+            if self._seen is None:
+                self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=(v0, v1))
+            else:
+                self._paths.evaluate(self._e_indirect[k], self._tables[k], vertices=(v0, v1), tape=tape,
+                                     seen=self._seen[v0 * self._slots:v1 * self._slots])
 
     def _collect(self, tapes: list[wp.Tape]) -> None:
         """Keep the chunks' tapes and add up E after the launches of :meth:`_set`'s layout."""
@@ -198,7 +222,7 @@ def forward_together(models: list[IlluminanceModel], inputs: list[tuple[ArrayLik
     if fresh:
         tape = wp.Tape()
         with tape:  # the chunks' launches, recorded from the pool's threads
-            fresh[0]._light.in_parallel([functools.partial(m._forward_chunk, k) for m in fresh
+            fresh[0]._light.in_parallel([functools.partial(m._forward_chunk, tape, k) for m in fresh
                                          for k in range(m.chunks)])
         tapes = _split_tape(tape, [t for m in fresh for t in m._tables])
         for m in fresh:

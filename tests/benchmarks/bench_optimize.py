@@ -1,7 +1,8 @@
 """Benchmark of ``kido optimize``'s two questions on the bundled office (docs/optimize.md has the numbers).
 
 * ``step``: one forward evaluation and one backward pass of the optimiser's model, in one launch per kernel and
-  in the default CPU chunks (wall and CPU time).
+  in the default CPU chunks, with the recorded paths' shadow rays traced inside the Tape (as before) and recorded
+  once per evaluation outside it (the default) (wall and CPU time).
 * ``layout``: six comets packed into one corner (examples/optimize_office.py's start) to a layout whose fresh
   verification (32 × 32 grids, kido simulate's stop rule and seed 0, as ``kido optimize --resolution 32``;
   ``--verify-samples 256``: the example's fixed 256 samples per point) passes on the task areas: wall and CPU
@@ -22,6 +23,7 @@ smoke run). Prints one line per result and the machine's load average.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 import time
@@ -107,14 +109,15 @@ def bench_step(device: str, quick: bool) -> None:
 
     from kido_warp.optimize.params import Layout
     from kido_warp.optimize.solve import OPTIMISER_RESOLUTION
-    from kido_warp.optimize.warp_grad import IlluminanceModel
+    from kido_warp.optimize.warp_grad import MAX_VISIBILITY_BYTES, IlluminanceModel
 
     scene = coarsened(office(6), (8, 8) if quick else OPTIMISER_RESOLUTION, AVERAGE_RESOLUTION)
     layout = Layout.of(scene)
     repeats = 2 if quick else 7
     rng = np.random.default_rng(0)
-    for chunks in (1, None):
-        model = IlluminanceModel(scene, device=device, chunks=chunks)
+    for chunks, shadows in itertools.product((1, None), ("traced", "recorded")):
+        cap = 0 if shadows == "traced" else MAX_VISIBILITY_BYTES
+        model = IlluminanceModel(scene, device=device, chunks=chunks, visibility_bytes=cap)
         cotangent = rng.uniform(0.5, 1.5, model.point_count)
         forward, backward = [], []  # (wall, CPU of every thread) [s]
         for k in range(repeats + 1):  # the first call compiles or loads the kernels
@@ -128,7 +131,8 @@ def bench_step(device: str, quick: bool) -> None:
                 forward.append((t1 - t0, c1 - c0))
                 backward.append((t2 - t1, c2 - c1))
         f, b = np.median(forward, axis=0) * 1e3, np.median(backward, axis=0) * 1e3
-        print(f"step: {model.point_count} points, {model.chunks} chunk(s), {device}: forward {f[0]:.0f} ms "
+        print(f"step: {model.point_count} points, {model.chunks} chunk(s), shadow rays {shadows} "
+              f"({model.visibility_nbytes / 2**20:.2f} MiB), {device}: forward {f[0]:.0f} ms "
               f"({f[1]:.0f} ms CPU), backward {b[0]:.0f} ms ({b[1]:.0f} ms CPU) (medians of {repeats}); {load()}",
               flush=True)
 

@@ -478,3 +478,59 @@ def test_tape_gradient_matches_finite_differences(kind: str, device: str) -> Non
             scale = max(np.abs(grad).max(), 1e-12)
             assert abs(grad[c] - fd) < FD_RTOL * scale + spread / FD_STEP[name] + 1e-6, (name, c, grad, fd)
     assert np.abs(grads["pos"]).max() > 0 and grads["scale"][0] > 0
+
+
+def _lit_office(scene: str) -> Scene:
+    """Occluding scenes for the recorded shadow rays: the desk office ("office"), the same with nine point
+    lights and a sun that the closed room blocks (light selection with a directional slot: "selection"), and the
+    cut-out screen of tests/kernels/test_cutouts.py ("cutouts")."""
+    if scene == "cutouts":
+        from test_cutouts import STRIPES, _floor_under_points
+        return _floor_under_points(None, STRIPES, screen=True)
+    if scene == "office":
+        return _office()
+    b = SceneBuilder().add_room((6.0, 3.0, 4.0), floor=(0.2, 0.3, 0.4), walls=0.6, ceiling=0.8)
+    b.add_box((1.0, 0.72, 1.0), (3.0, 0.75, 2.0), 0.5, name="desk")
+    for k, (x, z) in enumerate([(x, z) for x in (1.0, 3.0, 5.0) for z in (0.8, 2.0, 3.2)]):
+        b.add_point_light(f"lamp{k}", (x, 2.8, z), 300.0 + 40.0 * k)
+    b.add_directional_light("sun", (0.3, -1.0, 0.2), 1000.0)
+    b.add_rect_grid("kido_rect_workspace_plane", (0.1, 0.8, 3.9), (5.9, 0.8, 3.9), (0.1, 0.8, 0.1), (8, 6))
+    return b.build()
+
+
+@pytest.mark.parametrize("scene", ["office", "selection", "cutouts"])
+def test_recorded_visibility_gives_the_traced_values_and_gradients(scene: str) -> None:
+    """PathCache.evaluate with ``seen`` and ``tape`` (the shadow rays traced once by a launch outside the Tape,
+    their answers read by the launch recorded on it) gives bitwise the traced light and Tape gradients, with
+    light selection (directional slots) and through cut-outs; the answers include shadowed and lit pairs, so
+    reading them wrongly would show."""
+    ds = DeviceScene.from_scene(_lit_office(scene), device="cpu", bounces=4, requires_grad=True)
+    assert ds.features.occlusion and ds.features.light_selection is (scene == "selection")
+    assert ds.features.cutouts is (scene == "cutouts") and ds.features.has_directional is (scene == "selection")
+    cache = PathCache(ds, bounces=4, seed=3, samples=8)
+    n, lum, slots = ds.point_count, ds.luminaires, cache.visibility_slots()
+    assert slots == (2 if scene == "selection" else 1)
+    seen = wp.empty(cache.vertex_count * slots, dtype=wp.uint8)
+    results = []
+    for answers in (None, seen):
+        out = wp.zeros(n, dtype=float, requires_grad=True)
+        tape = wp.Tape()
+        if answers is None:
+            with tape:
+                cache.evaluate(out)
+        else:
+            cache.evaluate(out, seen=answers, tape=tape)
+        assert len(tape.launches) == 1
+        tape.backward(grads={out: wp.full(n, 1.0 / n, dtype=float)})
+        results.append([out.numpy().copy()] + [getattr(lum, name).grad.numpy().copy() for name in ("pos", "rot",
+                                                                                                     "scale")])
+        tape.zero()
+    flags = seen.numpy()
+    assert 0 < np.count_nonzero(flags == 0) < len(flags) and set(np.unique(flags)) <= {0, 1}
+    assert np.abs(results[0][0]).max() > 0 and np.abs(results[0][1]).max() > 0
+    for traced, read in zip(*results, strict=True):
+        np.testing.assert_array_equal(read, traced)
+    with pytest.raises(ValueError, match="entries"):
+        cache.evaluate(wp.zeros(n, dtype=float), seen=seen[:1], tape=wp.Tape())
+    with pytest.raises(ValueError, match="together"):
+        cache.evaluate(wp.zeros(n, dtype=float), seen=seen)

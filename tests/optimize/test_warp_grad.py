@@ -123,3 +123,28 @@ def test_chunked_values_and_gradients_equal_the_one_launch_ones(luminaires: int)
             for name, g, reference in zip(("position", "rotation", "dimming"), grads, g1, strict=True):
                 np.testing.assert_allclose(g, reference, rtol=0, atol=CHUNK_RTOL * np.abs(reference).max(),
                                            err_msg=f"{name}, {chunks} chunks")
+
+
+def test_recorded_shadow_rays_give_the_traced_values_and_gradients() -> None:
+    """The office (desks and partitions occlude): the model that records the paths' shadow rays once per
+    forward evaluation (outside the Tape) gives bitwise the E and VJP of the one that traces them inside it, in
+    2 chunks, at two layouts (the answers are recorded anew for a moved layout)."""
+    from optimize_office import office
+
+    from kido_warp.optimize import coarsened
+
+    scene = coarsened(office(3), (4, 4))
+    models = [IlluminanceModel(scene, bounces=BOUNCES, samples=2, seed=1, device="cpu", chunks=2,
+                               visibility_bytes=cap) for cap in (0, 1 << 28)]
+    assert models[0].visibility_nbytes == 0 and models[1].visibility_nbytes > 0
+    layout = Layout.of(scene)
+    cotangent = np.random.default_rng(5).uniform(0.5, 1.5, models[0].point_count)
+    for shift in (0.0, 0.4):
+        inputs = (layout.position + (shift, 0.0, -shift), layout.rotation, layout.dimming)
+        traced, recorded = (m.forward(*inputs) for m in models)
+        np.testing.assert_array_equal(recorded, traced)
+        for g_recorded, g_traced in zip(models[1].vjp(inputs, cotangent), models[0].vjp(inputs, cotangent),
+                                        strict=True):
+            np.testing.assert_array_equal(g_recorded, g_traced)
+    flags = models[1]._seen.numpy()
+    assert 0 < np.count_nonzero(flags == 0) < len(flags)  # shadowed and lit pairs: a wrong read would show
