@@ -82,11 +82,12 @@ class IlluminanceModel:
             and luminaire evaluated there: ``PathCache.visibility_slots``), written by the forward evaluation and
             read by the backward pass instead of replaying the BVH queries (``PathCache.evaluate``'s ``seen``);
             above it (or 0) the backward pass replays them, as before (the same values and gradients, slower).
+            None: ``MAX_VISIBILITY_BYTES``.
     """
 
     def __init__(self, scene: Scene, *, bounces: int = DEFAULT_BOUNCES, samples: int = DEFAULT_RECORDED_PATHS,
                  seed: int = 0, device: str = DEFAULT_DEVICE, chunks: int | None = None,
-                 visibility_bytes: int = MAX_VISIBILITY_BYTES) -> None:
+                 visibility_bytes: int | None = None) -> None:
         self.device = resolve_device(device)
         ds = DeviceScene.from_scene(scene, device=self.device, bounces=bounces, requires_grad=True, pose_free=True)
         self.device_scene = ds
@@ -100,7 +101,8 @@ class IlluminanceModel:
         self._slots, self._seen = 0, None
         if self._paths is not None and ds.features.occlusion:
             slots = self._paths.visibility_slots()
-            if 0 < self._paths.vertex_count * slots <= visibility_bytes:
+            cap = MAX_VISIBILITY_BYTES if visibility_bytes is None else visibility_bytes
+            if 0 < self._paths.vertex_count * slots <= cap:
                 self._slots = slots
                 self._seen = wp.empty(self._paths.vertex_count * slots, dtype=wp.uint8, device=self.device)
         self._tables = [ds.luminaires, *(_private_table(ds.luminaires) for _ in self._rows[1:])]

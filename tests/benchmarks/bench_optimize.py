@@ -14,10 +14,11 @@
   per product the counts tried and why each failed, the chosen product, count, installed W and W in use.
 
 Run: ``python tests/benchmarks/bench_optimize.py [step|layout|cli|catalogue|all] [--device cpu|cuda] [--fine]
-[--verify-samples N] [--starts N] [--batch yes|no] [--quick]`` (``--fine``: the optimiser's grids as before,
-16 × 16 on every surface; ``--verify-samples N``: N samples per point instead of the stop rule; ``--starts``,
-``--batch``: the layout case from N starts, in lockstep or one by one; ``--quick``: tiny grids and few samples, a
-smoke run). Prints one line per result and the machine's load average.
+[--verify-samples N] [--starts N] [--batch yes|no] [--shadows recorded|traced] [--quick]`` (``--fine``: the
+optimiser's grids as before, 16 × 16 on every surface; ``--verify-samples N``: N samples per point instead of the
+stop rule; ``--starts``, ``--batch``: the layout case from N starts, in lockstep or one by one; ``--shadows
+traced``: the backward pass replays the recorded paths' shadow rays, as before; ``--quick``: tiny grids and few
+samples, a smoke run). Prints one line per result and the machine's load average.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ sys.path.insert(0, str(REPO / "examples"))
 from optimize_office import office  # noqa: E402  (the example's clustered start)
 
 from kido_warp.errors import KidoError  # noqa: E402
-from kido_warp.optimize import coarsened, optimise  # noqa: E402
+from kido_warp.optimize import coarsened, optimise, warp_grad  # noqa: E402
 from kido_warp.optimize.catalogue import load_catalogue  # noqa: E402
 from kido_warp.optimize.search import search_catalogue  # noqa: E402
 from kido_warp.optimize.solve import AVERAGE_RESOLUTION  # noqa: E402
@@ -65,7 +66,8 @@ def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | Non
     grids = "16×16 everywhere" if fine else f"average-only surfaces {AVERAGE_RESOLUTION[0]}×{AVERAGE_RESOLUTION[1]}"
     samples = "kido simulate's rule" if verify_samples is None else f"{verify_samples} samples"
     how = {True: "in lockstep", False: "one by one", None: "optimise's default order"}[batch]
-    mode = "" if starts == 1 else f", {starts} starts {how}"
+    mode = ("" if starts == 1 else f", {starts} starts {how}") + (
+        "; shadow rays replayed" if warp_grad.MAX_VISIBILITY_BYTES == 0 else "")
     print(f"layout ({grids}; verification {samples}{mode}): office, 6 comets from one corner, {device}: {total:.1f} s "
           f"({cpu:.1f} s CPU) to desks {v.workspace_verdict} (room {v.verdict}); {s['total_steps']} steps, "
           f"{s['evaluations']} evaluations, {s['backward_passes']} backward passes, {s['rounds']} round(s), last "
@@ -184,7 +186,12 @@ def main() -> None:
     parser.add_argument("--grid", type=int, default=32, help="catalogue: verification grid per surface (N × N)")
     parser.add_argument("--max-steps", type=int, default=150, help="catalogue: most solver steps per count")
     parser.add_argument("--products", type=int, default=len(PRODUCTS), help="catalogue: the first K products")
+    parser.add_argument("--shadows", choices=("recorded", "traced"), default="recorded",
+                        help="layout, cli, catalogue: the recorded paths' shadow rays recorded by the forward "
+                             "evaluation (default) or replayed by the backward pass (as before)")
     args = parser.parse_args()
+    if args.shadows == "traced":
+        warp_grad.MAX_VISIBILITY_BYTES = 0
     verify_samples = (16 if args.quick else args.verify_samples) or None
     print(load())
     if args.case in ("step", "all"):
