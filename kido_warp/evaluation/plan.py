@@ -21,14 +21,18 @@ grid points all follow from it.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from matplotlib import rcParams
 from matplotlib.axes import Axes
-from matplotlib.ticker import MaxNLocator
+from matplotlib.backends.backend_agg import RendererAgg
+from matplotlib.lines import TICKDOWN, TICKLEFT, Line2D
+from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from numpy.typing import NDArray
 
 from kido_warp.evaluation.labels import compass_side
@@ -55,6 +59,8 @@ SYMBOL_SIZE = 9.0
 TICK_STEPS = (1, 2, 2.5, 5, 10)
 """Tick spacings (times a power of ten) on the plans' metre axes."""
 _AXIS_NAMES = ("x", "y", "z")
+TICK_GID = "kido-tick"
+"""``gid`` of the plans' tick labels."""
 
 
 @dataclass(frozen=True)
@@ -106,26 +112,78 @@ class PlanGeometry:
         x, y = self.corners(1, 1)
         return (float(x.min()), float(x.max())), (float(y.min()), float(y.max()))
 
-    def set_axes(self, ax: Axes, *, ticks: int = 7) -> None:
+    def set_axes(self, ax: Axes, *, ticks: int = 7, fontsize: float | None = None) -> None:
         """Limits (the surface's extent), orientation, labels and ticks (at most about ``ticks`` per axis, at
-        round values) of ``ax`` for this plan."""
+        round values; their labels ``fontsize`` [pt], None: rcParams' tick label size) of ``ax`` for this plan.
+
+        The ticks are drawn by :func:`draw_ticks` as a few artists of the axes, not by its axis (which would
+        make a ``Tick`` of two lines and two texts per tick at every draw); the axis labels keep their place
+        below and left of the tick labels."""
         (x0, x1), (y0, y1) = self.limits
         ax.set_xlim((x1, x0) if self.invert_x else (x0, x1))
         ax.set_ylim((y1, y0) if self.invert_y else (y0, y1))
         ax.set_aspect("equal" if self.equal_aspect else "auto", adjustable="box")
         ax.set_xlabel(self.xlabel)
         ax.set_ylabel(self.ylabel)
-        ax.yaxis.set_major_locator(MaxNLocator(ticks, steps=TICK_STEPS))
-        if self.xticks is not None:
-            ax.set_xticks(self.xticks[0], self.xticks[1])
-        else:
-            ax.xaxis.set_major_locator(MaxNLocator(ticks, steps=TICK_STEPS))
+        x_ticks = self.xticks if self.xticks is not None else round_ticks(x0, x1, ticks)
+        draw_ticks(ax, x_ticks, round_ticks(y0, y1, ticks), fontsize=fontsize)
 
     @property
     def size(self) -> tuple[float, float]:
         """Width and height of the surface on the plan [plan units]."""
         (x0, x1), (y0, y1) = self.limits
         return x1 - x0, y1 - y0
+
+
+def round_ticks(lo: float, hi: float, count: int) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    """At most about ``count`` ticks at round values (:data:`TICK_STEPS`) within [lo, hi] and their labels, as
+    an axis of matplotlib would place and write them (``MaxNLocator``, ``ScalarFormatter`` without an offset)."""
+    values = MaxNLocator(count, steps=TICK_STEPS).tick_values(lo, hi)
+    formatter = ScalarFormatter(useOffset=False)
+    formatter.set_scientific(False)
+    formatter.create_dummy_axis()
+    formatter.axis.set_view_interval(lo, hi)
+    labels = formatter.format_ticks(values)
+    slack = 1e-10 * max(hi - lo, 1e-300)
+    inside = [(float(v), t) for v, t in zip(values, labels, strict=True) if lo - slack <= v <= hi + slack]
+    return tuple(v for v, _ in inside), tuple(t for _, t in inside)
+
+
+@functools.cache
+def _measuring_renderer(dpi: float) -> RendererAgg:
+    """A renderer that only measures texts at ``dpi``."""
+    return RendererAgg(1, 1, dpi)
+
+
+def draw_ticks(ax: Axes, x: tuple[Sequence[float], Sequence[str]], y: tuple[Sequence[float], Sequence[str]], *,
+               fontsize: float | None = None) -> None:
+    """Ticks of ``ax`` at plan coordinates ``x`` (bottom) and ``y`` (left), each (values, labels), drawn as
+    matplotlib's axes draw them by default (outward marks, labels at rcParams' pad and size) but as one marker
+    line per axis and a text per label, made once; the axis itself gets no ticks, and its labels' pads are
+    widened by the tick labels' extent [pt], so they sit where the axis would have put them."""
+    ax.set_xticks([])
+    ax.set_yticks([])
+    dpi = ax.get_figure(root=True).dpi
+    renderer = _measuring_renderer(dpi)
+    for axis, (values, labels), marker in ((ax.xaxis, x, TICKDOWN), (ax.yaxis, y, TICKLEFT)):
+        name = axis.axis_name
+        size, width = (rcParams[f"{name}tick.major.{k}"] for k in ("size", "width"))
+        pad = rcParams[f"{name}tick.major.pad"] + size  # [pt], as matplotlib's outward ticks
+        transform = ax.get_xaxis_transform() if name == "x" else ax.get_yaxis_transform()
+        at = (list(values), [0.0] * len(values)) if name == "x" else ([0.0] * len(values), list(values))
+        ax.add_line(Line2D(*at, transform=transform, linestyle="none", marker=marker, markersize=size,
+                           markeredgewidth=width, color=rcParams[f"{name}tick.color"], clip_on=False, zorder=2.5))
+        text_transform, va, ha = (ax.get_xaxis_text1_transform(pad) if name == "x" else
+                                  ax.get_yaxis_text1_transform(pad))
+        colour = rcParams[f"{name}tick.labelcolor"]
+        colour = rcParams[f"{name}tick.color"] if colour == "inherit" else colour
+        extent = 0.0
+        for (px, py), label in zip(zip(*at, strict=True), labels, strict=True):
+            text = ax.text(px, py, label, transform=text_transform, va=va, ha=ha, gid=TICK_GID, clip_on=False,
+                           fontsize=fontsize or rcParams[f"{name}tick.labelsize"], color=colour)
+            box = text.get_window_extent(renderer)
+            extent = max(extent, box.height if name == "x" else box.width)
+        axis.labelpad = rcParams["axes.labelpad"] + (pad + extent * 72 / dpi if labels else 0.0)
 
 
 def direction_name(direction: NDArray[np.float64]) -> str | None:

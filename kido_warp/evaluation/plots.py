@@ -107,9 +107,11 @@ def surface_mapping_of(s: SurfaceEvaluation) -> ColorMapping:
 
 
 def draw_plan(ax: Axes, s: SurfaceEvaluation, scene: Scene | None = None, *, mapping: ColorMapping | None = None,
-              isolux: bool = True, values: bool = True, luminaire_labels: bool = True, ticks: int = 7) -> QuadMesh:
+              isolux: bool = True, values: bool = True, luminaire_labels: bool = True, ticks: int = 7,
+              tick_fontsize: float | None = None) -> QuadMesh:
     """Draw a surface's false-colour plan into ``ax`` in room coordinates (:mod:`.plan`): the cells, the luminaires
-    of ``scene`` in front of it, and optionally isolux lines and the EN 12464-1 value grid.
+    of ``scene`` in front of it, and optionally isolux lines and the EN 12464-1 value grid; about ``ticks`` ticks
+    per axis, labelled at ``tick_fontsize`` [pt] (None: rcParams').
 
     Returns:
         The cells' mesh (for a colour bar).
@@ -121,7 +123,7 @@ def draw_plan(ax: Axes, s: SurfaceEvaluation, scene: Scene | None = None, *, map
     X, Y = geometry.corners(nu, nv)
     mesh = ax.pcolormesh(X, Y, grid, cmap=mapping.cmap, norm=mapping.norm, shading="flat", antialiased=False,
                          rasterized=True)
-    geometry.set_axes(ax, ticks=ticks)
+    geometry.set_axes(ax, ticks=ticks, fontsize=tick_fontsize)
     if s.surface.cells is not None:  # cells the surface does not have: hatched
         ax.patch.set_facecolor("#f0f0f0")
         ax.patch.set_hatch("////")
@@ -485,9 +487,9 @@ def overview_figure(evaluation: Evaluation, title: str = "", glare: Sequence[Gla
         w, h = _plan_box(s, plan_geometry(s.surface), CELL_W_IN - CELL_LEFT_IN - CELL_RIGHT_IN,
                          CELL_H_IN - CELL_TITLE_IN - CELL_BOTTOM_IN)
         ax = figure.add_axes((left / fw, (top - h) / fh, w / fw, h / fh))
-        ax.tick_params(labelsize=7)
         mapping = surface_mapping_of(s)
-        draw_plan(ax, s, scene, mapping=mapping, isolux=False, values=False, luminaire_labels=False, ticks=4)
+        draw_plan(ax, s, scene, mapping=mapping, isolux=False, values=False, luminaire_labels=False, ticks=4,
+                  tick_fontsize=7)
         ax.set_xlabel(ax.get_xlabel(), fontsize=7)
         ax.set_ylabel(ax.get_ylabel(), fontsize=7)
         draw_colour_bar(figure, mapping, ((left + w + 0.1) / fw, (top - h) / fh, 0.12 / fw, h / fh), fontsize=7,

@@ -9,13 +9,23 @@ import math
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from numpy.testing import assert_allclose
 from PIL import Image
 
 from kido_warp.evaluation import evaluate
-from kido_warp.evaluation.plan import draw_luminaires, plan_geometry, set_top_view, top_view
+from kido_warp.evaluation.plan import (
+    TICK_GID,
+    TICK_STEPS,
+    draw_luminaires,
+    plan_geometry,
+    round_ticks,
+    set_top_view,
+    top_view,
+)
 from kido_warp.evaluation.plots import (
     ISOLUX_NOISE_FRACTION,
     TITLE_GID,
@@ -106,7 +116,10 @@ def test_a_cylinder_is_unrolled_by_azimuth_with_the_top_ring_on_top(evaluation) 
     azimuth = np.degrees(np.arctan2(offset[:, 0], offset[:, 2])) % 360  # from +Z toward +X
     assert_allclose(mesh_centres(plan.mesh).reshape(-1, 2), np.column_stack([azimuth, person.surface.points[:, 1]]),
                     atol=1e-9)
-    labels = [t.get_text() for t in plan.ax.get_xticklabels()]
+    renderer = FigureCanvasAgg(plan.ax.figure).get_renderer()
+    below = sorted((t.get_window_extent(renderer).x0, t.get_text()) for t in plan.ax.texts  # under the plan
+                   if t.get_gid() == TICK_GID and t.get_window_extent(renderer).y1 < plan.ax.bbox.y0)
+    labels = [text for _, text in below]
     assert labels[:4] == ["0°\nS", "90°\nE", "180°\nN", "270°\nW"]  # azimuth 0 faces +Z: south
 
 
@@ -231,3 +244,15 @@ def test_isolux_smoothing_keeps_ramps_and_skips_converged_grids() -> None:
     smoothed = _smoothed(ring, 5.0, 0.5, wrap=True)
     assert_allclose(np.roll(smoothed, 7, axis=1), _smoothed(np.roll(ring, 7, axis=1), 5.0, 0.5, wrap=True),
                     atol=1e-12)  # around a cylinder no column is an edge
+
+
+@pytest.mark.parametrize(("lo", "hi", "count"), [(0.0, 6.0, 7), (0.0, 3.0, 4), (-1.25, 2.5, 7), (1.2, 1.6, 7)])
+def test_plan_ticks_are_those_a_matplotlib_axis_draws(lo, hi, count) -> None:
+    figure = Figure()
+    ax = figure.add_axes((0.1, 0.1, 0.8, 0.8), xlim=(lo, hi))
+    ax.xaxis.set_major_locator(MaxNLocator(count, steps=TICK_STEPS))
+    ax.xaxis.set_major_formatter(ScalarFormatter(useOffset=False))
+    FigureCanvasAgg(figure).draw()
+    drawn = [(tick.get_loc(), tick.label1.get_text()) for tick in ax.xaxis._update_ticks()]  # those in view
+    values, labels = round_ticks(lo, hi, count)
+    assert list(zip(values, labels, strict=True)) == drawn
