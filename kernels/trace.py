@@ -221,10 +221,10 @@ def make_vertex_irradiance(features: Features, visibility: str = "trace") -> wp.
 
     ``visibility`` (``VISIBILITY_MODES``): ``"record"`` gives ``(…, p, n, seen_out, base) -> wp.vec3``, the
     same estimate, which also writes whether each evaluated luminaire's light reaches the vertex (1) or is
-    shadowed (0) into ``seen_out[base + slot]`` (slots: :func:`visibility_slots`; 1 for a slot without a
-    luminaire); ``"read"`` gives ``(…, p, n, seen, base) -> wp.vec3``, the estimate with those answers read
-    instead of traced: bitwise the traced estimate at the poses they were recorded at, with no BVH query for a
-    Tape's backward pass to replay.
+    shadowed (0) into ``seen_out[base + slot]`` (slots: :func:`visibility_slots`; a slot without a luminaire is
+    left unwritten); ``"read"`` gives ``(…, p, n, seen, base) -> wp.vec3``, the estimate with those answers
+    read instead of traced: bitwise the traced estimate at the poses they were recorded at, with no BVH query
+    for a Tape's backward pass to replay.
     """
     if visibility not in VISIBILITY_MODES:
         raise ValueError(f"visibility must be one of {VISIBILITY_MODES}, got {visibility!r}")
@@ -249,10 +249,25 @@ def make_vertex_irradiance(features: Features, visibility: str = "trace") -> wp.
             e = luminaires_irradiance(geo, lum, first, stop, p, n)
         return e
 
+    if visibility == "record":
+        @wp.func
+        def slot_irradiance(geo: SceneGeometry, lum: LuminaireTable, l: int, p: wp.vec3, n: wp.vec3,
+                            seen: wp.array[wp.uint8], slot: int) -> wp.vec3:
+            """Luminaire l's irradiance at (p, n), its shadow ray's answer written into ``seen[slot]``."""
+            e, lit = luminaire_recorded(geo, lum, l, p, n)
+            seen[slot] = flag(lit)
+            return e
+    else:
+        @wp.func
+        def slot_irradiance(geo: SceneGeometry, lum: LuminaireTable, l: int, p: wp.vec3, n: wp.vec3,
+                            seen: wp.array[wp.uint8], slot: int) -> wp.vec3:
+            """Luminaire l's irradiance at (p, n), its shadow ray's answer read from ``seen[slot]``."""
+            return luminaire_seen(geo, lum, l, p, n, seen[slot] != wp.uint8(0))
+
     @wp.func
-    def vertex_irradiance_recorded(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
-                                   light: int, pdf: float, p: wp.vec3, n: wp.vec3, seen_out: wp.array[wp.uint8],
-                                   base: int) -> wp.vec3:
+    def vertex_irradiance_slots(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
+                                light: int, pdf: float, p: wp.vec3, n: wp.vec3, seen: wp.array[wp.uint8],
+                                base: int) -> wp.vec3:
         e = wp.vec3(0.0)
         if wp.static(features.light_selection):
             last = int(0)  # the selected luminaire's slot
@@ -260,45 +275,16 @@ def make_vertex_irradiance(features: Features, visibility: str = "trace") -> wp.
                 last = tree.directional_count
                 for i in range(tree.directional_count):
                     l = tree.directional[i]
-                    seen_out[base + i] = wp.uint8(1)
                     if l >= first and l < stop:
-                        e_l, seen = luminaire_recorded(geo, lum, l, p, n)
-                        e += e_l
-                        seen_out[base + i] = flag(seen)
-            seen_out[base + last] = wp.uint8(1)
+                        e += slot_irradiance(geo, lum, l, p, n, seen, base + i)
             if light >= first and light < stop and pdf > 0.0:
-                e_l, seen = luminaire_recorded(geo, lum, light, p, n)
-                e += e_l / pdf
-                seen_out[base + last] = flag(seen)
+                e += slot_irradiance(geo, lum, light, p, n, seen, base + last) / pdf
         else:
             for l in range(first, stop):
-                e_l, seen = luminaire_recorded(geo, lum, l, p, n)
-                e += e_l
-                seen_out[base + l - first] = flag(seen)
+                e += slot_irradiance(geo, lum, l, p, n, seen, base + l - first)
         return e
 
-    @wp.func
-    def vertex_irradiance_seen(geo: SceneGeometry, lum: LuminaireTable, tree: LightTree, first: int, stop: int,
-                               light: int, pdf: float, p: wp.vec3, n: wp.vec3, seen: wp.array[wp.uint8],
-                               base: int) -> wp.vec3:
-        e = wp.vec3(0.0)
-        if wp.static(features.light_selection):
-            last = int(0)
-            if wp.static(features.has_directional):
-                last = tree.directional_count
-                for i in range(tree.directional_count):
-                    l = tree.directional[i]
-                    if l >= first and l < stop:
-                        e += luminaire_seen(geo, lum, l, p, n, seen[base + i] != wp.uint8(0))
-            if light >= first and light < stop and pdf > 0.0:
-                e += luminaire_seen(geo, lum, light, p, n, seen[base + last] != wp.uint8(0)) / pdf
-        else:
-            for l in range(first, stop):
-                e += luminaire_seen(geo, lum, l, p, n, seen[base + l - first] != wp.uint8(0))
-        return e
-
-    modes = {"trace": vertex_irradiance, "record": vertex_irradiance_recorded, "read": vertex_irradiance_seen}
-    return modes[visibility]
+    return vertex_irradiance if visibility == "trace" else vertex_irradiance_slots
 
 
 @kernel_factory

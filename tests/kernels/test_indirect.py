@@ -510,7 +510,7 @@ def test_recorded_visibility_gives_the_traced_values_and_gradients(scene: str) -
     cache = PathCache(ds, bounces=4, seed=3, samples=8)
     n, lum, slots = ds.point_count, ds.luminaires, cache.visibility_slots()
     assert slots == (2 if scene == "selection" else 1)
-    seen = wp.empty(cache.vertex_count * slots, dtype=wp.uint8)
+    seen = wp.full(cache.vertex_count * slots, 2, dtype=wp.uint8)  # 2: a slot without a luminaire, unwritten
     results = []
     for answers in (None, seen):
         out = wp.zeros(n, dtype=float, requires_grad=True)
@@ -526,7 +526,7 @@ def test_recorded_visibility_gives_the_traced_values_and_gradients(scene: str) -
                                                                                                      "scale")])
         tape.zero()
     flags = seen.numpy()
-    assert 0 < np.count_nonzero(flags == 0) < len(flags) and set(np.unique(flags)) <= {0, 1}
+    assert np.count_nonzero(flags == 0) > 0 and np.count_nonzero(flags == 1) > 0 and set(np.unique(flags)) <= {0, 1, 2}
     assert np.abs(results[0][0]).max() > 0 and np.abs(results[0][1]).max() > 0
     for traced, read in zip(*results, strict=True):
         np.testing.assert_array_equal(read, traced)
