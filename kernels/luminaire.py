@@ -8,7 +8,8 @@ accumulates additively. Visibility is a 0/1 factor (Warp does not differentiate 
 
 Public device API (used by the direct kernel and by the path tracer's next-event estimation):
     * ``make_luminaire_irradiance(features, area=False)(geo, lum, l, p, n) -> wp.vec3``: irradiance from
-      luminaire ``l`` (``area=True``: near-field area sampling of luminous openings, for measuring points).
+      luminaire ``l`` (``area=True``: near-field area sampling of luminous openings, for measuring points;
+      ``visibility="record"`` / ``"read"``: the point model with the shadow ray's answer returned / given).
     * ``make_luminaires_irradiance(features, area=False)(geo, lum, first, stop, p, n) -> wp.vec3``: summed over
       the luminaires ``first … stop − 1``.
     * ``ray_eps`` and ``occluded`` come from :mod:`kido_warp.kernels.rays` (the ray queries, cut-outs included).

@@ -35,7 +35,9 @@ and so do the reuse weights. The same path walk therefore serves two execution m
   the vertices (position, flipped normal, throughput, path) and each path's tile weights are stored once,
   and the luminaire terms are evaluated on them; Tape gradients w.r.t. luminaire position, rotation and
   scale are then exact for the fixed paths (docs/design.md, Warp: split tracing) and a moved luminaire needs no
-  re-tracing.
+  re-tracing. For a Tape, the evaluation can run with ``visibility="record"`` (each shadow ray traced once, its
+  answer written to a byte array) while the Tape holds the ``"read"`` launch, whose backward pass then replays
+  no BVH query (Warp's adjoint otherwise re-runs every nested function's forward, shadow rays included).
 
 **Light selection** (``Features.light_selection``, many luminaires). Next-event estimation at a vertex then
 draws one positioned luminaire l from the light tree with probability pdf_l (``kernels.light_tree``) and adds
