@@ -258,11 +258,12 @@ def png_workers(count: int) -> int:
     """How many processes draw ``count`` PNGs: the usable cores (at most :data:`MAX_PNG_WORKERS`), but 0 (draw
     in this process) where a fork is not known to be safe: not Linux, or threads running other than kido's own
     idle CPU pool (:data:`IDLE_POOL_THREADS`; a forked child would inherit the locks another thread holds), or
-    too few PNGs to pay for the processes."""
+    JAX imported (its threads are native, invisible to ``threading``; JAX warns that a fork may deadlock), or too
+    few PNGs to pay for the processes."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     others = [t for t in threading.enumerate() if t is not threading.main_thread()]
     if (cores < 2 or count < MIN_PARALLEL_PNGS or sys.platform != "linux"
-            or threading.current_thread() is not threading.main_thread()
+            or threading.current_thread() is not threading.main_thread() or "jax" in sys.modules
             or not all(t.name.startswith(IDLE_POOL_THREADS) for t in others)):
         return 0
     return min(cores, MAX_PNG_WORKERS)

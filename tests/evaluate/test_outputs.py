@@ -8,6 +8,7 @@ import json
 import os
 import sys
 import threading
+import types
 from pathlib import Path
 
 import jsonschema
@@ -185,15 +186,19 @@ def test_the_report_gets_the_very_plans_of_the_pngs(evaluated, monkeypatch, work
         assert plan.picture_in == pytest.approx((page.shape[1] / plots.DPI, (page.shape[0] - top) / plots.DPI))
 
 
-def test_no_fork_while_a_foreign_thread_runs(monkeypatch) -> None:
+def test_no_fork_while_a_foreign_thread_runs_or_jax_is_loaded(monkeypatch) -> None:
     if sys.platform != "linux" or len(os.sched_getaffinity(0)) < 2:
         pytest.skip("PNG workers are forked on Linux with 2 or more cores only")
     main = threading.main_thread()
     pool = threading.Thread(target=lambda: None, name=f"{outputs.IDLE_POOL_THREADS[0]}_0")
     # The threads this process has are whatever earlier tests left running: the rule is tested on stated ones.
     monkeypatch.setattr(threading, "enumerate", lambda: [main, pool])
+    monkeypatch.delitem(sys.modules, "jax", raising=False)  # earlier tests may have imported it
     assert outputs.png_workers(14) >= 2  # kido's own idle CPU pool does not hold a fork back
     assert outputs.png_workers(2) == 0  # too few to pay for the processes
+    monkeypatch.setitem(sys.modules, "jax", types.ModuleType("jax"))
+    assert outputs.png_workers(14) == 0  # JAX's native threads are invisible to threading.enumerate
+    monkeypatch.delitem(sys.modules, "jax")
     other = threading.Thread(target=lambda: None, name="someone-else")
     monkeypatch.setattr(threading, "enumerate", lambda: [main, pool, other])
     assert outputs.png_workers(14) == 0
