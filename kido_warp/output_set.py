@@ -43,6 +43,7 @@ import secrets
 import shutil
 import signal
 import threading
+import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from os import PathLike
@@ -230,22 +231,44 @@ def _signals_held() -> Iterator[None]:
 # -- leftovers of killed runs ----------------------------------------------------------------------------------
 
 
-def _recover(target: Path) -> None:
-    """Remove the staging and old-set folders a dead process left beside ``target``; restore an old set if
-    ``target`` is missing (the process died between the two renames of a swap).
+def clear_leftovers(target: str | PathLike[str], *, wait_s: float = 0.0) -> None:
+    """Repair what ended writers left beside the output folder ``target`` (as every write to it does first),
+    waiting up to ``wait_s`` [s] for writers still running to end: e.g. the processes of cancelled Ray tasks,
+    killed while they wrote, which may take a moment to go.
 
     Raises:
         KidoError: The leftovers cannot be read or moved.
     """
+    target = Path(target)
+    deadline = time.monotonic() + wait_s
+    while _recover(target) and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
+def _leftovers(target: Path) -> list[tuple[Path, str, int]]:
+    """The staging and old-set folders beside ``target``: (path, kind, process id of their writer)."""
     pattern = re.compile(rf"\.{re.escape(target.name)}\.kido-({_STAGING}|{_OLD})-(\d+)-[0-9a-f]{{8}}")
+    return [(path, match.group(1), int(match.group(2))) for path in target.parent.iterdir()
+            if (match := pattern.fullmatch(path.name))]
+
+
+def _recover(target: Path) -> bool:
+    """Remove the staging and old-set folders a dead process left beside ``target``; restore an old set if
+    ``target`` is missing (the process died between the two renames of a swap). Returns whether folders of
+    writers still running remain.
+
+    Raises:
+        KidoError: The leftovers cannot be read or moved.
+    """
     try:
-        found = [(path, match.group(1)) for path in target.parent.iterdir()
-                 if (match := pattern.fullmatch(path.name)) and not _alive(int(match.group(2)))]
+        leftovers = _leftovers(target)
+        found = [(path, kind) for path, kind, pid in leftovers if not _alive(pid)]
         for path, kind in sorted(found, key=lambda item: item[0].stat().st_mtime, reverse=True):
             if kind == _OLD and not target.exists():
                 os.rename(path, target)  # the newest old set is the state before the interrupted swap
             else:
                 shutil.rmtree(path, ignore_errors=True)
+        return len(found) < len(leftovers)
     except OSError as error:
         raise KidoError(f"{target}: cannot clear up after an interrupted run ({error.strerror or error})") from None
 
@@ -260,7 +283,17 @@ def _alive(pid: int) -> bool:
         return False
     except PermissionError:
         pass  # another user's process
-    return True
+    return not _zombie(pid)
+
+
+def _zombie(pid: int) -> bool:
+    """Whether ``pid`` has ended but not been reaped (Linux: ``/proc/<pid>/stat`` state Z): a killed writer whose
+    parent (e.g. a shut-down Ray raylet) is gone, in a container whose init does not reap."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rfind(")") + 2:].startswith("Z")  # the state follows the command name in parentheses
 
 
 # -- folders ---------------------------------------------------------------------------------------------------

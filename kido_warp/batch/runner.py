@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,12 +23,16 @@ from kido_warp.batch.resume import result_surfaces
 from kido_warp.batch.summary import SceneOutcome, write_summary
 from kido_warp.batch.task import run_scene
 from kido_warp.errors import KidoError, printable
+from kido_warp.output_set import clear_leftovers
 
 BATCH_MARKER = ".kido-batch"
 """Marker file of a batch folder: a non-empty ``DIR`` without it (and not made by kido) is refused."""
 TASK_NAME = "kido_scene"
 """Ray name of the scene tasks (a busy worker's process title is ``ray::kido_scene``)."""
 STOPPED = "the batch stopped before the scene finished"
+CANCELLED_WRITER_WAIT_S = 10.0
+"""Longest wait [s], after Ctrl-C, for a cancelled task's process to end so that the staging folder it was
+writing can be removed (Ray kills it with the cluster; the summary is written after)."""
 Report = Callable[[SceneOutcome], None]
 """Called on the driver as each scene ends (also for the skipped ones, first)."""
 
@@ -98,6 +103,10 @@ def run_jobs(jobs: Sequence[SceneJob], out: Path, cluster: Cluster = Cluster(), 
         if todo:
             _run_on_ray(todo, out, cluster, outcomes, report)
     finally:
+        for job in todo:
+            if job.name not in outcomes:  # its task was cancelled (Ctrl-C): it may have died while writing
+                with suppress(KidoError):  # the next write to the folder repairs it anyway
+                    clear_leftovers(out / job.name, wait_s=CANCELLED_WRITER_WAIT_S)
         ordered = [outcomes.get(j.name) or _unreported(j, out) for j in jobs]
         write_summary(out, ordered)
     return ordered

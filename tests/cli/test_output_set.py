@@ -178,6 +178,23 @@ def test_leftovers_of_a_running_process_are_left_alone(tmp_path: Path) -> None:
             running.kill()
 
 
+def test_clear_leftovers_waits_for_a_killed_writer_and_counts_an_unreaped_one_as_ended(tmp_path: Path) -> None:
+    """After Ctrl-C, ``kido batch`` clears what its cancelled tasks were writing: their processes may take a
+    moment to go, and one whose parent is gone may stay a zombie (a container's init need not reap)."""
+    import threading
+
+    old_set(tmp_path)
+    with subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"]) as writer:
+        staging = tmp_path / f".out.kido-tmp-{writer.pid}-0123abcd"
+        staging.mkdir()
+        output_set.clear_leftovers(tmp_path / "out")  # no wait: the writer runs, its folder stays
+        assert staging.is_dir()
+        threading.Timer(0.3, writer.kill).start()  # killed, never reaped while the wait lasts: a zombie
+        output_set.clear_leftovers(tmp_path / "out", wait_s=10)
+        assert not staging.exists() and writer.poll() is not None
+    assert sorted(os.listdir(tmp_path)) == ["out"]
+
+
 def test_a_symlinked_output_folder_stays_a_link(tmp_path: Path) -> None:
     real = old_set(tmp_path)
     (tmp_path / "link").symlink_to(real)
