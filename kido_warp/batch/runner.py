@@ -140,12 +140,21 @@ def _run_on_ray(jobs: Sequence[SceneJob], out: Path, cluster: Cluster, outcomes:
                 job = pending.pop(ready[0])
                 _record(outcomes, _outcome(ray, ready[0], job, out, cluster.retries), report)
         except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+            if not started:  # a cluster this process started is shut down below, which ends its tasks
+                _cancel(ray, list(pending))
             raise
     finally:
         if started:
             ray.shutdown()
+
+
+def _cancel(ray: Any, refs: list[Any]) -> None:
+    """Cancel the tasks of ``refs`` that have not finished. Ray's driver may abort when a task is cancelled
+    while its reply arrives (ray-project/ray PR #54527, still seen with Ray 2.61), so the finished ones are
+    left alone; a cluster this process started is shut down instead, which has no such race."""
+    _, running = ray.wait(refs, num_returns=len(refs), timeout=0)
+    for ref in running:
+        ray.cancel(ref, force=True)
 
 
 def _outcome(ray: Any, ref: Any, job: SceneJob, out: Path, retries: int) -> SceneOutcome:

@@ -223,10 +223,15 @@ def test_ctrl_c_keeps_finished_scenes(cluster, rooms: Path, tmp_path: Path) -> N
         run_batch([rooms], out, OPTIONS, report=interrupt)
     rows = {r["scene"]: r["verdict"] for r in read_summary(out)}
     assert len(finished) == 1 and rows[finished[0]] not in ("interrupted", "failed")
-    assert sorted(v for name, v in rows.items() if name != finished[0]) == ["interrupted", "interrupted"]
     assert (out / finished[0] / "results.json").is_file() and (out / BATCH_MARKER).is_file()
-    for name in set(rows) - set(finished):  # a cancelled task never leaves a partial folder
-        assert not (out / name).exists() or (out / name / "results.json").is_file()
+    others = {name: v for name, v in rows.items() if name != finished[0]}
+    assert len(others) == 2 and "interrupted" in others.values()  # the task started last cannot have finished
+    for name, verdict in others.items():
+        # A task running beside the reported one may finish its folder before the cancel reaches it (CI saw
+        # it): then it counts as done; a cancelled task never leaves a partial folder.
+        complete = (out / name / "results.json").is_file()
+        assert verdict != "failed" and (verdict == "interrupted") != complete, (name, verdict)
+        assert complete or not (out / name).exists()
     assert {o.status for o in run_batch([rooms], out, OPTIONS)} <= {"done", "skipped"}
 
 
