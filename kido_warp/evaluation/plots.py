@@ -16,9 +16,11 @@ spacing (:data:`ISOLUX_NOISE_FRACTION`); converged or exact results are not smoo
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -74,6 +76,11 @@ TITLE_GID = "kido-title"
 """``gid`` of the title block's lines."""
 DARK_BACKGROUND = 0.45
 """Values on a cell colour darker than this relative luminance are printed white, else black."""
+STYLE = {"text.hinting": "no_hinting", "font.enable_last_resort": False}
+"""rcParams under which kido measures and draws its figures (:func:`plot_style`). Glyphs are not hinted:
+FreeType's autohinting was a sixth of a plan's drawing time (tests/benchmarks/bench_outputs.py), and at 150 dpi
+unhinted text reads as well. No Last Resort font behind DejaVu Sans (6 % of the text's time): a character DejaVu
+lacks is drawn as an empty box instead of its Unicode block's sign, with the same "Glyph … missing" warning."""
 
 # Fixed layout of a surface plan [inches].
 PNG_WIDTH_IN = 7.5
@@ -88,6 +95,13 @@ BOTTOM_IN = 0.55
 UNROLLED_BOTTOM_IN = 0.75  # the azimuth ticks take two lines (degrees and compass direction)
 UNIFORMITY_IN = 0.7  # the uniformity bar and its label below the plan
 PLAN_HEIGHT_IN = (1.4, 5.5)  # the smallest and largest plan height of a PNG
+
+
+@contextmanager
+def plot_style() -> Iterator[None]:
+    """Measure and draw kido's figures under :data:`STYLE` (text is measured as it is drawn: both within)."""
+    with matplotlib.rc_context(STYLE):
+        yield
 
 
 @dataclass(frozen=True)
@@ -384,8 +398,9 @@ def surface_pixels(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
     """A surface's plan page (:func:`draw_surface_plan`, sized by :func:`surface_figure_size`) rasterised at
     ``dpi``: RGBA [H, W, 4], opaque."""
     canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
-    draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
-    canvas.draw()
+    with plot_style():
+        draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
+        canvas.draw()
     return np.asarray(canvas.buffer_rgba())
 
 
@@ -450,7 +465,8 @@ def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
                    dpi: float = DPI) -> Figure:
     """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`."""
     figure = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi)).figure  # clabel measures with it
-    draw_surface_plan(figure, s, scene, label=label)
+    with plot_style():
+        draw_surface_plan(figure, s, scene, label=label)
     return figure
 
 
@@ -536,5 +552,6 @@ def _draw_table(figure: Figure, evaluation: Evaluation, labels: Sequence[str],
 def png_bytes(figure: Figure) -> bytes:
     """The figure encoded as PNG, at its own resolution (:func:`.png.encode_png`)."""
     canvas = FigureCanvasAgg(figure)
-    canvas.draw()
+    with plot_style():
+        canvas.draw()
     return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], figure.dpi)[0]

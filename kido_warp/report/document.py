@@ -11,7 +11,7 @@ from matplotlib.backends.backend_pdf import PdfPages
 
 from kido_warp.evaluation.labels import surface_labels
 from kido_warp.evaluation.outputs import REPORT_FILE as REPORT_FILE
-from kido_warp.evaluation.plots import PlanPicture
+from kido_warp.evaluation.plots import PlanPicture, plot_style
 from kido_warp.report.pages import add_footers, compliance_pages, cover_page, plan_page, schedule_page, surface_page
 from kido_warp.report.record import RunRecord
 
@@ -30,17 +30,19 @@ def report_pdf(record: RunRecord, version: str, *, today: datetime.date | None =
             item: drawn here.
     """
     labels = surface_labels(record.scene.surfaces)
-    pages = [cover_page(record, version, today or datetime.date.today()), plan_page(record), schedule_page(record)]
-    given = iter(plans if plans is not None else [None] * len(labels))
-    pages += [surface_page(record, index, label, next(given)) for index, label in enumerate(labels)]
-    pages += compliance_pages(record)
-    add_footers(pages, record, version)
     buffer = io.BytesIO()
     # matplotlib's default Type 3 fonts: searchable text (the glyphs carry their Unicode names), and 5x faster to
     # embed than TrueType (pdf.fonttype 42), whose subsetting by fontTools dominated (docs/report.md, "Time").
-    with matplotlib.rc_context({"pdf.fonttype": 3}), PdfPages(buffer, metadata=_metadata(record, version)) as pdf:
-        for figure in pages:
-            pdf.savefig(figure)
+    with plot_style(), matplotlib.rc_context({"pdf.fonttype": 3}):
+        pages = [cover_page(record, version, today or datetime.date.today()), plan_page(record),
+                 schedule_page(record)]
+        given = iter(plans if plans is not None else [None] * len(labels))
+        pages += [surface_page(record, index, label, next(given)) for index, label in enumerate(labels)]
+        pages += compliance_pages(record)
+        add_footers(pages, record, version)
+        with PdfPages(buffer, metadata=_metadata(record, version)) as pdf:
+            for figure in pages:
+                pdf.savefig(figure)
     return buffer.getvalue()
 
 
