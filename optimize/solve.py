@@ -68,8 +68,22 @@ GLARE_IDLE_UGR = 3.0
 """The glare constraint joins a round's objective when the round's start is within this many UGR points of a
 limit (UGR + 2σ − UGR_L > −3), or after a verification found a UGR short: far from its limit it cannot bind, and
 it costs more than an illuminance step (the verification rates UGR in every case)."""
+CONVERGED = ("successful", "stalled")
+"""Start results that count as converged (``optimise(throw=True)`` raises for any other best start)."""
 RESTART_GAIN = 0.01
 """A solver run that lowered J by more than this fraction is restarted where it stopped (see ``_solve``)."""
+STALL_STEPS = 20
+"""A start whose J fell by less than :data:`STALL_GAIN` over its last this many steps ends there ("stalled")."""
+STALL_GAIN = 0.01
+"""Least relative fall of J over :data:`STALL_STEPS` steps that keeps a start going: BFGS's own test (changes of
+θ and J per step, :data:`RTOL`) lets θ wander along a flat valley (the office's grid start: J within 2 % of its
+end from step 40 to its convergence at step 86)."""
+ABANDON_AFTER_STEPS = 40
+"""Steps a start runs before it may be abandoned (:data:`ABANDON_FACTOR`)."""
+ABANDON_FACTOR = 10.0
+"""A start whose J, after :data:`ABANDON_AFTER_STEPS` steps, is above this multiple of the best J another start
+of the round ended with is abandoned ("abandoned"): in the office with six luminaires from one corner, a random
+start stood at 38 times the best after 40 steps and ended, 110 steps later, at 3 times it."""
 
 
 @dataclass(frozen=True)
@@ -113,8 +127,9 @@ class StartResult:
         layout: Its last layout.
         loss: Objective J at ``layout``.
         steps: Solver steps taken.
-        result: "successful", "max_steps_reached", "failed" (a solver error; non-finite values raise) or, in a
-            batched run, "stopped" (another start met every target first).
+        result: "successful", "stalled" (J had stopped falling: :data:`STALL_GAIN`), "max_steps_reached",
+            "failed" (a solver error; non-finite values raise), "abandoned" (far behind a start that had ended:
+            :data:`ABANDON_FACTOR`) or, in a batched run, "stopped" (another start met every target first).
         history: J after every step (J at the initial layout first).
         time_s: Wall time [s] (in a batched run, of the lockstep run until this start ended).
     """
@@ -351,7 +366,7 @@ def optimise(
         # Go on from where it ended, on new paths and with a wider margin.
         margin = min(2.0 * margin if margin > 0 else MARGIN_STEP, MAX_MARGIN)
         layouts = [(f"{best.label}, margin {margin:.0%}", layout)]
-    if throw and best.result != "successful":
+    if throw and best.result not in CONVERGED:
         raise RuntimeError(f"the optimisation did not converge ({best.result}) within {max_steps} steps")
     stats = {"steps": best.steps, "total_steps": sum(r.steps for r in results), "evaluations": evaluations,
              "backward_passes": backward, "time_s": time.perf_counter() - begin, "starts": len(results),
@@ -478,16 +493,19 @@ def _run_starts(problems: list[LayoutProblem], layouts: list[tuple[str, Layout]]
         return _run_group(problems, list(range(len(layouts))), layouts, solver, max_steps, progress)
     results: list[StartResult] = []
     for index in range(len(layouts)):
-        results += _run_group(problems, [index], layouts, solver, max_steps, progress)
+        best = min((r.loss for r in results), default=math.inf)
+        results += _run_group(problems, [index], layouts, solver, max_steps, progress, best)
         if results[-1].loss == 0.0:  # every target met with margin and nothing to trade: no start can do better
             break
     return results
 
 
 def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tuple[str, Layout]], solver: Any,
-               max_steps: int, progress: Callable[[Progress], None] | None) -> list[StartResult]:
-    """Starts ``group`` (indices into ``layouts``; problem s for start ``group[s]``) solved together; in lockstep,
-    each start's progress is reported when it ends (the lines of one start stay together)."""
+               max_steps: int, progress: Callable[[Progress], None] | None, best: float = math.inf,
+               ) -> list[StartResult]:
+    """Starts ``group`` (indices into ``layouts``; problem s for start ``group[s]``) solved together, given the
+    ``best`` J an earlier start ended with; in lockstep, each start's progress is reported when it ends (the lines
+    of one start stay together)."""
     begin = time.perf_counter()
     space, objective = problems[0].space, problems[0].objective
     histories: list[list[float]] = [[] for _ in group]
@@ -512,7 +530,8 @@ def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tu
     for s, theta in enumerate(thetas):
         on_step(s, 0, theta)
     results = []
-    for s, (theta, result, steps, end) in enumerate(_solve(problems, thetas, solver, max_steps, on_step, on_done)):
+    for s, (theta, result, steps, end) in enumerate(_solve(problems, thetas, solver, max_steps, on_step, on_done,
+                                                            best)):
         label, initial = layouts[group[s]]
         results.append(StartResult(label, initial, theta, space.layout(theta), problems[s].loss(theta), steps, result,
                                    histories[s], end - begin))
@@ -530,14 +549,17 @@ def _finite_loss(problem: LayoutProblem, theta: NDArray[np.float64], label: str,
 
 def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], solver: Any, max_steps: int,
            on_step: Callable[[int, int, NDArray[np.float64]], None], on_done: Callable[[int], None] = lambda s: None,
-           ) -> list[tuple[NDArray[np.float64], str, int, float]]:
+           best: float = math.inf) -> list[tuple[NDArray[np.float64], str, int, float]]:
     """Run an optimistix solver step by step from each θ₀ (problem s from θ₀ₛ, reporting ``on_step(s, step, θ)``
     and ``on_done(s)``); per start (θ, result, steps, the time it ended [s, ``time.perf_counter``]).
 
     With several problems the starts run in lockstep: one ``jax.vmap`` of the solver's step over the stacked θ
     (each start its own BFGS state and line search), whose residuals are one call of ``StackedProblems``: every
     start's illuminance and backward pass in one batch of launches. A start that has ended keeps its state and is
-    no longer evaluated; when one ends with every target met (J = 0), the others stop ("stopped").
+    no longer evaluated; when one ends with every target met (J = 0), the others stop ("stopped"). A start ends
+    when its J fell by less than :data:`STALL_GAIN` over :data:`STALL_STEPS` steps ("stalled"), and one still
+    :data:`ABANDON_FACTOR` times above ``best`` (the least J of a start that ended, here or before) after
+    :data:`ABANDON_AFTER_STEPS` steps is abandoned.
 
     When the solver stops, it is restarted from where it stopped (a fresh, identity Hessian) as long as the
     previous run lowered J by more than ``RESTART_GAIN``: a line search that cannot find a decrease along a
@@ -592,6 +614,7 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
     steps, restart_loss = np.zeros(count, dtype=int), start_losses.copy()
     live, ended = start_losses > 0, np.full(count, time.perf_counter())  # J = 0 at the start: nothing to trade
     names = ["successful"] * count
+    losses = [[float(loss)] for loss in start_losses]  # J after every step, per start
     if not live.all():  # a start that meets every target at once: the others stop before their first step
         names, live[:] = ["stopped" if loss > 0 else "successful" for loss in start_losses], False
         for s in range(count):
@@ -612,6 +635,7 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
             live[s], ended[s] = False, time.perf_counter()
             names[s] = "max_steps_reached" if not done[s] else "successful" if successful[s] else "failed"
             on_done(s)
+            best = min(best, loss)
             if loss == 0.0:  # every target met with margin and nothing to trade: no other start can do better
                 for other in np.flatnonzero(live):
                     live[other], ended[other], names[other] = False, time.perf_counter(), "stopped"
@@ -619,6 +643,14 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
         if restart.any():
             state = init(y, scale) if not together else _where(restart, init(y, scale), state)
             continue
+        for s in np.flatnonzero(live & (steps >= min(STALL_STEPS, ABANDON_AFTER_STEPS))):
+            loss, before = losses[s][-1], losses[s][-1 - STALL_STEPS] if steps[s] >= STALL_STEPS else math.inf
+            name = ("stalled" if before - loss < STALL_GAIN * before else
+                    "abandoned" if steps[s] >= ABANDON_AFTER_STEPS and loss > ABANDON_FACTOR * best else None)
+            if name is not None:
+                live[s], ended[s], names[s] = False, time.perf_counter(), name
+                best = min(best, loss) if name == "stalled" else best
+                on_done(s)
         if not live.any():
             break
         if together:
@@ -628,6 +660,7 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
         for s in np.flatnonzero(live):
             steps[s] += 1
             on_step(s, int(steps[s]), row(y, s))
+            losses[s].append(problems[s].loss(row(y, s)))
     return [(row(y, s), names[s], int(steps[s]), float(ended[s])) for s in range(count)]
 
 

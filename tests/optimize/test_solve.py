@@ -119,6 +119,46 @@ def test_batched_starts_follow_the_one_by_one_paths():
     assert batched.stats["backward_passes"] > one.stats["backward_passes"]
 
 
+def test_a_start_whose_objective_stopped_falling_ends_stalled(monkeypatch):
+    """A start ends at the first step after which J fell by less than STALL_GAIN over STALL_STEPS steps, and it
+    counts as converged (``throw`` does not raise)."""
+    from kido_warp.optimize import solve
+
+    monkeypatch.setattr(solve, "STALL_STEPS", 3)
+    monkeypatch.setattr(solve, "STALL_GAIN", 0.02)
+    solution = optimise(cornered(), vary=("position",), starts=1, max_steps=60, verify=False,
+                        **{**FAST, "requirements": UNREACHABLE})
+    start, h = solution.starts[0], solution.starts[0].history
+    gains = [(h[k - 3] - h[k]) / h[k - 3] for k in range(3, len(h))]
+    assert start.result == "stalled" and 3 < start.steps == len(h) - 1 < 60
+    assert gains[-1] < 0.02 <= min(gains[:-1])
+
+
+def test_a_start_far_behind_an_ended_one_is_abandoned(monkeypatch):
+    """One by one, a start whose J after ABANDON_AFTER_STEPS steps is above ABANDON_FACTOR times the least J an
+    earlier start ended with stops there ("abandoned"); the others run to their end, and none is abandoned
+    without the rule."""
+    from kido_warp.optimize import solve
+
+    def run():
+        return optimise(cornered(), vary=("position",), starts=4, max_steps=12, throw=False, verify=False,
+                        batch_starts=False, **{**FAST, "requirements": UNREACHABLE})
+
+    monkeypatch.setattr(solve, "ABANDON_AFTER_STEPS", 3)
+    monkeypatch.setattr(solve, "ABANDON_FACTOR", 1.0)
+    starts = run().starts
+    expected, best = [], starts[0].loss
+    for s in starts[1:]:
+        expected.append(s.history[3] > best)
+        if not expected[-1]:
+            best = min(best, s.loss)
+    assert starts[0].result != "abandoned" and starts[0].steps > 3
+    assert [s.result == "abandoned" for s in starts[1:]] == expected and any(expected)
+    assert all(s.steps == 3 for s in starts[1:] if s.result == "abandoned")
+    monkeypatch.setattr(solve, "ABANDON_FACTOR", float("inf"))
+    assert not [s for s in run().starts if s.result == "abandoned"]
+
+
 def test_least_squares_starts_run_one_by_one_even_when_batched():
     """LM's reverse-mode Jacobian would nest a vmap inside the starts' vmap: its starts run one after another."""
     solution = optimise(cornered(), vary=("position",), solver="lm", starts=2, max_steps=5, throw=False,
