@@ -243,13 +243,14 @@ def test_bad_sessions_are_refused() -> None:
 
 
 def test_stop_ends_the_worker_and_export_writes_the_layout(tmp_path) -> None:
+    before = set(threading.enumerate())  # other tests' viewer threads in this process may still be ending
     s = Session(OFFICE, bounces=BOUNCES, device="cpu", max_samples=MAX_SAMPLES).start()
     s.wait(lambda st: st.result is not None, WAIT_S)
     s.move_luminaire(1, position=[2.5, 2.7, -2.0])
     s.set_dimming(1, 0.6)
     s.stop()
     assert not s.running
-    assert not [t for t in threading.enumerate() if t.name.startswith("kido-view")]
+    assert not [t for t in set(threading.enumerate()) - before if t.name.startswith("kido-view")]
     written = load_scene(s.export_gltf(tmp_path / "new" / "layout.gltf"))
     assert written.luminaires[1].position.tolist() == pytest.approx([2.5, 2.7, -2.0])
     assert written.luminaires[1].dimming == pytest.approx(0.6)
