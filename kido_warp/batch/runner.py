@@ -4,9 +4,9 @@ Ray is started in-process (a local cluster of this machine's cores) unless it is
 ``address`` is given (``"auto"``: the cluster this machine belongs to; ``HOST:PORT``: that head node). Each scene
 is one task of one CPU and ``gpus_per_task`` GPUs; its worker writes ``DIR/<scene>/`` itself (on a cluster of
 several machines ``DIR`` must be a folder every node sees, e.g. NFS). A task whose worker dies, or that raises
-anything but a bad-input error, is retried ``retries`` times, then reported failed. Ctrl-C cancels the tasks
-still running (their partial output is never renamed in, and the next run clears it) and still writes the
-summary of the scenes that finished.
+anything but a bad-input error, is retried ``retries`` times, then reported failed. Ctrl-C ends the tasks still
+running (a cluster this process started is shut down; on a joined one they are cancelled), whose partial output
+is never renamed in (the next run clears it), and still writes the summary of the scenes that finished.
 """
 
 from __future__ import annotations
