@@ -463,7 +463,8 @@ def _draw_uniformity_bar(figure: Figure, check: Check, rect: tuple[float, float,
 
 def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: str | None = None,
                    dpi: float = DPI) -> Figure:
-    """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`."""
+    """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`
+    (save it within :func:`plot_style` for the PNG's very pixels: its text was measured so)."""
     figure = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi)).figure  # clabel measures with it
     with plot_style():
         draw_surface_plan(figure, s, scene, label=label)
