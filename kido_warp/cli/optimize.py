@@ -11,7 +11,7 @@ run leaves it as it was):
 
     DIR/optimized.gltf    the scene with the new layout (and its photometric files beside it)
     DIR/report.json       settings, before/after layouts, metrics and verdicts, objective history, timings
-    DIR/before.png        false-colour overview sheet of the initial layout
+    DIR/before.png        false-colour overview sheet of the initial layout (with its luminaires)
     DIR/after.png         the same for the optimised layout
     DIR/.kido-output      marker of a kido output folder
 """
@@ -432,7 +432,7 @@ def _output_files(scene: Scene, report: dict[str, Any], before: Verification, af
     from kido_warp.scene.export import gltf_files
 
     files = gltf_files(scene, GLTF_FILE)
-    files[BEFORE_FILE] = png_bytes(overview_figure(before.evaluation, f"{title}: before"))
-    files[AFTER_FILE] = png_bytes(overview_figure(after.evaluation, f"{title}: after"))
+    for name, v, when in ((BEFORE_FILE, before, "before"), (AFTER_FILE, after, "after")):  # with the luminaires
+        files[name] = png_bytes(overview_figure(v.evaluation, f"{title}: {when}", v.glare, v.scene))
     files[REPORT_FILE] = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode()
     return files
