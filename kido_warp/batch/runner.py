@@ -12,6 +12,7 @@ is never renamed in (the next run clears it), and still writes the summary of th
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Sequence
 from contextlib import suppress
 from dataclasses import dataclass
@@ -31,8 +32,9 @@ TASK_NAME = "kido_scene"
 """Ray name of the scene tasks (a busy worker's process title is ``ray::kido_scene``)."""
 STOPPED = "the batch stopped before the scene finished"
 CANCELLED_WRITER_WAIT_S = 10.0
-"""Longest wait [s], after Ctrl-C, for a cancelled task's process to end so that the staging folder it was
-writing can be removed (Ray kills it with the cluster; the summary is written after)."""
+"""Longest wait [s], after Ctrl-C, for the cancelled tasks' processes to end so that the staging folders they
+were writing can be removed (Ray kills them with the cluster; the summary is written after). Only on this
+machine's cluster: on a joined one a writer's process id may be another node's, and the next run clears them."""
 Report = Callable[[SceneOutcome], None]
 """Called on the driver as each scene ends (also for the skipped ones, first)."""
 
@@ -103,10 +105,12 @@ def run_jobs(jobs: Sequence[SceneJob], out: Path, cluster: Cluster = Cluster(), 
         if todo:
             _run_on_ray(todo, out, cluster, outcomes, report)
     finally:
-        for job in todo:
-            if job.name not in outcomes:  # its task was cancelled (Ctrl-C): it may have died while writing
-                with suppress(KidoError):  # the next write to the folder repairs it anyway
-                    clear_leftovers(out / job.name, wait_s=CANCELLED_WRITER_WAIT_S)
+        if cluster.address is None:  # the writers' process ids are this machine's (a joined cluster's need not be)
+            deadline = time.monotonic() + CANCELLED_WRITER_WAIT_S  # one wait for all of them
+            for job in todo:
+                if job.name not in outcomes:  # its task was cancelled (Ctrl-C): it may have died while writing
+                    with suppress(KidoError):  # the next write to the folder repairs it anyway
+                        clear_leftovers(out / job.name, wait_s=max(deadline - time.monotonic(), 0.0))
         ordered = [outcomes.get(j.name) or _unreported(j, out) for j in jobs]
         write_summary(out, ordered)
     return ordered

@@ -485,6 +485,7 @@ CHAR_EM = 0.6
 """Width of the widest average character of a table column (DejaVu Sans digits: 0.64 em) [em], for column widths."""
 
 
+@plot_style()  # its tick labels are measured while it is made
 def overview_figure(evaluation: Evaluation, title: str = "", glare: Sequence[Glare] = (),
                     scene: Scene | None = None) -> Figure:
     """All surfaces side by side (each in its own colour mapping, in room coordinates, with the luminaires of

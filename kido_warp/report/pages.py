@@ -253,7 +253,7 @@ def surface_page(record: RunRecord, index: int, label: str, plan: PlanPicture | 
         plan = render_surface(s, record.scene, label=label, png=False)
     left, top = MARGIN * A4_IN[0], SURFACE_TOP * A4_IN[1]  # [in]
     draw_title_block(figure, s, label, left, top)
-    width, height = plan.picture_in
+    height = plan.picture_in[1]
     figure.set_dpi(plan.dpi)
     figure.add_artist(Picture(plan.picture, (left - TITLE_INSET * LEFT_IN, top - picture_top_in(s) - height)))
     return figure
@@ -283,6 +283,7 @@ class Picture(Artist):
         p = self._picture
         scale = 72.0 / renderer.image_dpi  # [pt per pixel]: the figure's own resolution (a PDF is drawn at 72 dpi)
         file.output(Op.gsave, p.width * scale, 0, 0, p.height * scale, x, y, Op.concat_matrix)
+        # /L: the data's length (PDF 2.0; older readers ignore it), so that no reader need find the end by EI
         file.write(b"BI /W %d /H %d /CS /RGB /BPC 8 /F /Fl /DP << /Predictor 15 /Colors 3 /BitsPerComponent 8 "
-                   b"/Columns %d >> ID\n%b\nEI\n" % (p.width, p.height, p.width, p.data))
+                   b"/Columns %d >> /L %d ID\n%b\nEI\n" % (p.width, p.height, p.width, len(p.data), p.data))
         file.output(Op.grestore)
