@@ -245,10 +245,7 @@ class _Runner:
         result = simulation.run(samples=self.samples)
         evaluation = self._evaluate(model, result)
         grid.uniformity_failed = uniformity_reason(evaluation) is not None
-        grid.dimming, grid.reason = illuminance_dimming(evaluation)
-        if grid.dimming is not None:
-            grid.reason = glare_reason(glare, grid.dimming)
-            grid.dimming = None if grid.reason else grid.dimming
+        grid.dimming, grid.reason = needed_dimming(evaluation, glare)
         tasks = np.concatenate([np.arange(*result.surface_slice(i).indices(result.E_lux.size))
                                 for i, s in enumerate(model.surfaces) if s.type == "workspace"])
         grid.share = 1.0 - float(result.E_direct_lux[tasks].mean() / result.E_lux[tasks].mean())

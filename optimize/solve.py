@@ -153,7 +153,7 @@ class Solution:
         layout: The best layout (spacing-projected).
         scene: The input scene with that layout.
         value: Objective J of the best start's final iterate (the optimiser's own estimate).
-        result: That start's "successful", "max_steps_reached" or "failed".
+        result: That start's result (:attr:`StartResult.result`: "successful", "stalled", "max_steps_reached", ...).
         stats: "steps" (best start), "total_steps", "evaluations", "backward_passes", "time_s", "starts".
         history: J per step of the best start.
         starts: Every start's result, in order.
@@ -342,8 +342,8 @@ def optimise(
                     for _ in range(len(layouts) if together else 1)]  # a round's own paths: the next cannot fit
         round_results = _run_starts(problems, layouts, optimistix_solver, max_steps, progress)  # the same noise
         results += round_results
-        best = min(round_results, key=lambda r: r.loss)
-        problem = problems[round_results.index(best) if len(problems) > 1 else 0]
+        k = min(range(len(round_results)), key=lambda k: round_results[k].loss)
+        best, problem = round_results[k], problems[k if len(problems) > 1 else 0]
         layout = space.project(best.layout)
         if objective == "power":
             layout = trimmed(problem, layout)
@@ -489,19 +489,20 @@ def _run_starts(problems: list[LayoutProblem], layouts: list[tuple[str, Layout]]
     """Optimise from every start layout: with one problem, one start after another; with one problem per start, all
     in lockstep (:func:`_solve`). Stops early once a start meets every target with nothing to trade. Each start's
     result."""
+    compiled = _compile(problems, solver)  # once: starts one after another reuse its traces
     if len(problems) > 1:
-        return _run_group(problems, list(range(len(layouts))), layouts, solver, max_steps, progress)
+        return _run_group(problems, list(range(len(layouts))), layouts, compiled, max_steps, progress)
     results: list[StartResult] = []
     for index in range(len(layouts)):
         best = min((r.loss for r in results), default=math.inf)
-        results += _run_group(problems, [index], layouts, solver, max_steps, progress, best)
+        results += _run_group(problems, [index], layouts, compiled, max_steps, progress, best)
         if results[-1].loss == 0.0:  # every target met with margin and nothing to trade: no start can do better
             break
     return results
 
 
-def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tuple[str, Layout]], solver: Any,
-               max_steps: int, progress: Callable[[Progress], None] | None, best: float = math.inf,
+def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tuple[str, Layout]],
+               compiled: _Compiled, max_steps: int, progress: Callable[[Progress], None] | None, best: float = math.inf,
                ) -> list[StartResult]:
     """Starts ``group`` (indices into ``layouts``; problem s for start ``group[s]``) solved together, given the
     ``best`` J an earlier start ended with; in lockstep, each start's progress is reported when it ends (the lines
@@ -530,7 +531,7 @@ def _run_group(problems: list[LayoutProblem], group: list[int], layouts: list[tu
     for s, theta in enumerate(thetas):
         on_step(s, 0, theta)
     results = []
-    for s, (theta, result, steps, end) in enumerate(_solve(problems, thetas, solver, max_steps, on_step, on_done,
+    for s, (theta, result, steps, end) in enumerate(_solve(problems, thetas, compiled, max_steps, on_step, on_done,
                                                             best)):
         label, initial = layouts[group[s]]
         results.append(StartResult(label, initial, theta, space.layout(theta), problems[s].loss(theta), steps, result,
@@ -547,39 +548,24 @@ def _finite_loss(problem: LayoutProblem, theta: NDArray[np.float64], label: str,
     return loss
 
 
-def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], solver: Any, max_steps: int,
-           on_step: Callable[[int, int, NDArray[np.float64]], None], on_done: Callable[[int], None] = lambda s: None,
-           best: float = math.inf) -> list[tuple[NDArray[np.float64], str, int, float]]:
-    """Run an optimistix solver step by step from each θ₀ (problem s from θ₀ₛ, reporting ``on_step(s, step, θ)``
-    and ``on_done(s)``); per start (θ, result, steps, the time it ended [s, ``time.perf_counter``]).
+@dataclass(frozen=True)
+class _Compiled:
+    """A solver's jitted init, step and terminate on the residuals of ``host`` (:func:`_compile`)."""
 
-    With several problems the starts run in lockstep: one ``jax.vmap`` of the solver's step over the stacked θ
-    (each start its own BFGS state and line search), whose residuals are one call of ``StackedProblems``: every
-    start's illuminance and backward pass in one batch of launches. A start that has ended keeps its state and is
-    no longer evaluated; when one ends with every target met (J = 0), the others stop ("stopped"). A start ends
-    when its J fell by less than :data:`STALL_GAIN` over :data:`STALL_STEPS` steps ("stalled"), and one still
-    :data:`ABANDON_FACTOR` times above ``best`` (the least J of a start that ended, here or before) after
-    :data:`ABANDON_AFTER_STEPS` steps is abandoned.
+    host: Any
+    init: Any
+    step: Any
+    terminate: Any
 
-    When the solver stops, it is restarted from where it stopped (a fresh, identity Hessian) as long as the
-    previous run lowered J by more than ``RESTART_GAIN``: a line search that cannot find a decrease along a
-    stale quasi-Newton direction shrinks the step until the Cauchy test reads it as convergence (the office
-    with six luminaires from one corner stopped so at J = 0.0198 after 15 halvings; restarted, it went on to
-    0.0175, a local minimum: multi-start is the remedy for those).
 
-    The solver sees the residuals divided by √J(θ₀), an objective of 1 at the start: quasi-Newton solvers start
-    from an identity Hessian, so the first step is the gradient itself, and its length must suit θ (an O(1)
-    change spans the box). Unnormalised, a start near compliance (only the energy term active: J ≈ 5e-3,
-    |∇J| ≈ 5e-4) took a first step of 5e-4, which Cauchy termination took for convergence.
-    """
+def _compile(problems: list[LayoutProblem], solver: Any) -> _Compiled:
+    """The optimistix solver's init, step and terminate on the problems' residuals scaled by an argument: jitted,
+    and with several problems vmapped over their stacked starts (``StackedProblems``); built once per round."""
     import equinox as eqx
     import jax
     import jax.numpy as jnp
-    import optimistix as optx
 
-    count = len(problems)
-    together = count > 1
-    start_losses = np.array([p.loss(t) for p, t in zip(problems, thetas0, strict=True)])
+    together = len(problems) > 1
     host = StackedProblems(problems) if together else problems[0]
     host_residuals = jax_function(host, batched=together)
 
@@ -603,7 +589,42 @@ def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], so
     functions = (lambda y, scale: solver.init(fn, y, scale, options, f_struct, None, tags),
                  lambda y, state, scale: solver.step(fn, y, scale, options, state, tags),
                  lambda y, state, scale: solver.terminate(fn, y, scale, options, state, tags))
-    init, step, terminate = (eqx.filter_jit(eqx.filter_vmap(f) if together else f) for f in functions)
+    return _Compiled(host, *(eqx.filter_jit(eqx.filter_vmap(f) if together else f) for f in functions))
+
+
+def _solve(problems: list[LayoutProblem], thetas0: list[NDArray[np.float64]], compiled: _Compiled, max_steps: int,
+           on_step: Callable[[int, int, NDArray[np.float64]], None], on_done: Callable[[int], None] = lambda s: None,
+           best: float = math.inf) -> list[tuple[NDArray[np.float64], str, int, float]]:
+    """Run an optimistix solver (``compiled``: :func:`_compile` of ``problems``) step by step from each θ₀ (problem
+    s from θ₀ₛ, reporting ``on_step(s, step, θ)`` and ``on_done(s)``); per start (θ, result, steps, the time it
+    ended [s, ``time.perf_counter``]).
+
+    With several problems the starts run in lockstep: one ``jax.vmap`` of the solver's step over the stacked θ
+    (each start its own BFGS state and line search), whose residuals are one call of ``StackedProblems``: every
+    start's illuminance and backward pass in one batch of launches. A start that has ended keeps its state and is
+    no longer evaluated; when one ends with every target met (J = 0), the others stop ("stopped"). A start ends
+    when its J fell by less than :data:`STALL_GAIN` over :data:`STALL_STEPS` steps ("stalled"), and one still
+    :data:`ABANDON_FACTOR` times above ``best`` (the least J of a start that ended, here or before) after
+    :data:`ABANDON_AFTER_STEPS` steps is abandoned.
+
+    When the solver stops, it is restarted from where it stopped (a fresh, identity Hessian) as long as the
+    previous run lowered J by more than ``RESTART_GAIN``: a line search that cannot find a decrease along a
+    stale quasi-Newton direction shrinks the step until the Cauchy test reads it as convergence (the office
+    with six luminaires from one corner stopped so at J = 0.0198 after 15 halvings; restarted, it went on to
+    0.0175, a local minimum: multi-start is the remedy for those).
+
+    The solver sees the residuals divided by √J(θ₀), an objective of 1 at the start: quasi-Newton solvers start
+    from an identity Hessian, so the first step is the gradient itself, and its length must suit θ (an O(1)
+    change spans the box). Unnormalised, a start near compliance (only the energy term active: J ≈ 5e-3,
+    |∇J| ≈ 5e-4) took a first step of 5e-4, which Cauchy termination took for convergence.
+    """
+    import jax.numpy as jnp
+    import optimistix as optx
+
+    count = len(problems)
+    together = count > 1
+    start_losses = np.array([p.loss(t) for p, t in zip(problems, thetas0, strict=True)])
+    host, init, step, terminate = compiled.host, compiled.init, compiled.step, compiled.terminate
 
     def row(y, s: int) -> NDArray[np.float64]:
         return np.asarray(y[s] if together else y, dtype=np.float64)

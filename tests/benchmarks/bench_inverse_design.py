@@ -38,7 +38,7 @@ import numpy as np
 from kido_warp.jobs import SimulateOptions, simulate_scene
 from kido_warp.optimize.catalogue import Product, load_catalogue
 from kido_warp.optimize.grids import Grid, average_dimming, best_grids, grid_scene, needed_dimming
-from kido_warp.optimize.search import TRIM_GAIN
+from kido_warp.optimize.search import TRIM_GAIN, VERIFY_MARGIN
 from kido_warp.runtime import init_warp, resolve_device
 from kido_warp.scene.export import save_gltf
 from kido_warp.scene.gltf import load_scene
@@ -48,8 +48,6 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 CATALOGUE = HERE / "inverse_design_catalogue.toml"
 SCENES = {"office": REPO / "scenes/office/office.gltf", "openplan_24": REPO / "scenes/openplan/openplan_24.gltf"}
-VERIFY_MARGIN = 0.02
-"""Extra dimming for the verification run: the full grids reach closer to the edges than the coarse ones."""
 
 
 @dataclass
