@@ -35,6 +35,9 @@ from kido_warp.types import (
     SceneGeometry,
 )
 
+VISIBILITY_MODES = ("trace", "record", "read")
+"""Shadow rays at path vertices: traced, traced and their answers recorded into a visibility array (forward
+only), or read from it instead of traced (``trace.make_vertex_irradiance``)."""
 KHR_MIN_CONE_DELTA = wp.constant(1.0e-3)
 """Smallest cos(inner) − cos(outer) of a spot (KHR_lights_punctual's reference implementation)."""
 GOLDEN_CONJUGATE = wp.constant(0.6180339887498949)
@@ -167,7 +170,7 @@ def make_luminaire_irradiance(features: Features, *, area: bool = False, visibil
     ``(geo, lum, l, p, n, seen) -> wp.vec3``, the irradiance with that answer given instead of traced (bitwise
     the same value at the pose it was recorded at).
     """
-    if visibility not in ("trace", "record", "read") or (visibility != "trace" and area):
+    if visibility not in VISIBILITY_MODES or (visibility != "trace" and area):
         raise ValueError(f"visibility {visibility!r} (area {area}): 'trace', or 'record'/'read' for the point model")
     area_sampling = area and features.has_area
     blocked = make_occluded(features)

@@ -55,7 +55,7 @@ import warp as wp
 
 from kido_warp.kernels.factory import kernel_factory
 from kido_warp.kernels.light_tree import select_light
-from kido_warp.kernels.luminaire import make_luminaire_irradiance, make_luminaires_irradiance
+from kido_warp.kernels.luminaire import VISIBILITY_MODES, make_luminaire_irradiance, make_luminaires_irradiance
 from kido_warp.kernels.rays import make_closest_hit, make_occluded, ray_eps
 from kido_warp.kernels.sampling import cosine_hemisphere, path_uniforms, r2_rotated, survival_probability
 from kido_warp.types import Features, LightTree, LuminaireTable, SceneGeometry
@@ -189,9 +189,6 @@ def make_tile_densities(features: Features, options: TraceOptions) -> wp.Functio
     return tile_densities
 
 
-VISIBILITY_MODES = ("trace", "record", "read")
-"""Shadow rays at path vertices: traced, traced and their answers recorded into a visibility array (forward
-only), or read from it instead of traced (``make_vertex_irradiance``)."""
 
 
 def visibility_slots(features: Features, first: int, stop: int, directional_count: int) -> int:
@@ -679,4 +676,3 @@ def make_path_evaluation_kernel(features: Features, options: TraceOptions, diffe
                 wp.atomic_add(e_out, row + tile_points[first_member + j], c[j] * e)
 
     return evaluate_paths
-

@@ -44,8 +44,6 @@ the samples of a batch are traced in launches of as many samples as fit (256 MiB
 office)."""
 VERTEX_BYTES = 3 * 12 + 4
 """Device memory per recorded path vertex [B]: position, normal, throughput (vec3 each) and path (int32)."""
-TAPED_BLOCK_DIM = 256
-"""Block size of an evaluation launch recorded on a Tape without running (``wp.launch``'s default)."""
 SELECTION_BYTES = 3 * 4
 """More per vertex with light selection [B]: its uniform, selected luminaire and selection probability."""
 
@@ -371,7 +369,7 @@ class PathCache:
         run = make_path_evaluation_kernel(scene.features, self.options, not recorded, "record" if recorded else "trace")
         wp.launch(run, dim=v1 - v0, inputs=inputs, outputs=[e_out], device=scene.device, record_tape=False)
         taped = make_path_evaluation_kernel(scene.features, self.options, True, "read" if recorded else "trace")
-        tape.record_launch(taped, v1 - v0, 0, inputs, [e_out], scene.device, TAPED_BLOCK_DIM)
+        tape.record_launch(taped, v1 - v0, 0, inputs, [e_out], scene.device)  # wp.launch's block size
 
 
 def _tiles_for(scene: DeviceScene, options: TraceOptions, tiles: ReuseTiles | None) -> ReuseTiles:

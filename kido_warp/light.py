@@ -52,7 +52,8 @@ class LightEvaluator:
         bounces: Maximum diffuse reflections per path (0: direct light only).
         seed: Random seed of the paths.
         options: Path sampling strategy (the defaults are the measured best).
-        chunks: CPU only: point chunks launched in parallel by :meth:`over_points` (default: one per core).
+        chunks: CPU only: how many chunks of points (:meth:`over_points`) or of recorded vertices (:meth:`ranges`,
+            :meth:`in_parallel`) run in parallel (default: one per core).
 
     Attributes:
         scene: The device scene.

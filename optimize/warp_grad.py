@@ -43,7 +43,7 @@ from kido_warp.scene.model import Scene
 from kido_warp.types import LuminaireTable
 
 MAX_VISIBILITY_BYTES = 1 << 28
-"""Default cap of :class:`IlluminanceModel`'s shadow-ray answers (256 MiB: 3.5 × 10⁷ vertices of 8 luminaires)."""
+"""Default cap of :class:`IlluminanceModel`'s shadow-ray answers (256 MiB: 3.4 × 10⁷ vertices of 8 luminaires)."""
 
 
 class HostFunction(Protocol):
