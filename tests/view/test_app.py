@@ -27,10 +27,22 @@ OFFICE = office()
 """The office at the tests' grid."""
 
 
+def serve(session: Session, attempts: int = 5) -> ViewApp:
+    """A ViewApp of ``session`` on a free port, another one when the port was taken between the probe and the bind
+    (CI saw it: the Ray workers of the batch tests beside these take ports at random)."""
+    for _ in range(attempts - 1):
+        try:
+            return ViewApp(session, port=free_port())
+        except KidoError as error:
+            if "is in use" not in str(error):
+                raise
+    return ViewApp(session, port=free_port())
+
+
 @pytest.fixture(scope="module")
 def served():
     session = Session(OFFICE, bounces=BOUNCES, device="cpu", max_samples=16).start()
-    app = ViewApp(session, port=free_port())
+    app = serve(session)
     yield session, app
     app.stop()
     session.stop()
@@ -140,7 +152,7 @@ def test_optimise_animates_the_layout_and_ends_in_its_result(monkeypatch) -> Non
 
     monkeypatch.setattr("kido_warp.view.app._find_optimiser", lambda: optimise)
     session = Session(OFFICE, bounces=BOUNCES, device="cpu", max_samples=16).start()
-    app = ViewApp(session, port=free_port())
+    app = serve(session)
     try:
         assert not app.panel.optimise.disabled
         client = _Client()
@@ -158,7 +170,7 @@ def test_optimise_animates_the_layout_and_ends_in_its_result(monkeypatch) -> Non
 def test_without_an_optimiser_the_button_is_disabled(monkeypatch) -> None:
     monkeypatch.setattr("kido_warp.view.app._find_optimiser", lambda: None)
     session = Session(OFFICE, bounces=BOUNCES, device="cpu")
-    app = ViewApp(session, port=free_port())
+    app = serve(session)
     try:
         assert app.panel.optimise.disabled and "no optimise()" in app.panel.optimise.hint
     finally:
