@@ -134,7 +134,8 @@ class MeasuringSurface:
         surface does not have are masked."""
         v = np.asarray(values)
         nu, nv = self.resolution
-        grid = np.ma.masked_all((nu * nv, *v.shape[1:]), dtype=v.dtype)
+        # Zeros under the mask, not masked_all's uninitialised memory: a NaN there would make a norm warn.
+        grid = np.ma.masked_array(np.zeros((nu * nv, *v.shape[1:]), dtype=v.dtype), mask=True)
         grid[np.arange(nu * nv) if self.cells is None else self.cells] = v
         return grid.reshape(nu, nv, *v.shape[1:])
 

@@ -96,6 +96,17 @@ def test_a_task_area_in_a_large_room_gets_both_bands_with_their_analytic_areas()
     assert surrounding.on_grid(np.ones(surrounding.point_count)).count() == surrounding.point_count
 
 
+def test_a_band_on_its_grid_has_zeros_under_the_mask() -> None:
+    """The cells a band lacks hold 0, not uninitialised memory: a NaN there made the plans' colour norm warn."""
+    surrounding = derived(desk(room(), "desk", 8.0, 9.0).build()).surfaces[1]
+    nu, nv = surrounding.resolution
+    for _ in range(3):  # leave NaNs in freed memory of the grid's size, where an uninitialised grid would land
+        np.full(nu * nv, np.nan)
+        grid = surrounding.on_grid(np.ones(surrounding.point_count))
+        assert grid.count() == surrounding.point_count
+        np.testing.assert_array_equal(np.ma.getdata(grid)[grid.mask], 0.0)
+
+
 def test_a_task_area_at_a_wall_has_its_bands_clipped_to_the_room() -> None:
     scene = derived(desk(room((6.0, 5.0)), "wall", 0.0, 3.0).build())
     task, surrounding, background = scene.surfaces
