@@ -60,7 +60,7 @@ IDLE_POOL_THREADS = ("kido-cpu",)
 (``kido_warp.light``), whose threads wait idle once the simulation is done."""
 MIN_PARALLEL_PNGS = 4
 """Fewer PNGs than this are drawn in the calling process (starting workers costs more)."""
-_CSV_ROW = ",".join(["%d", "%d"] + ["%.6f"] * 6 + ["%.7g"] * 2) + "\n"  # µm, 1e-6 of a normal, 7 digits of lux
+_CSV_FIELDS = ("%d", "%d") + ("%.6f",) * 6 + ("%.7g",) * 2  # µm, 1e-6 of a normal, 7 digits of lux
 
 
 def surface_csv(s: SurfaceEvaluation) -> str:
@@ -69,7 +69,13 @@ def surface_csv(s: SurfaceEvaluation) -> str:
     i, j = s.surface.grid_ij
     table = np.column_stack([i, j, s.surface.points, s.surface.normals, s.E_lux, s.stderr_lux])
     # One formatting operation for the whole table (CPython's printf in C): 3x faster than np.savetxt's per row.
-    return f"{CSV_HEADER}\n" + (_CSV_ROW * len(table)) % tuple(table.ravel().tolist())
+    # A column whose every value has the same bits (a plane's normal, a floor's height) is formatted once, into
+    # the row itself: a quarter less formatting for the office, the same text.
+    if not len(table):
+        return f"{CSV_HEADER}\n"
+    same = (table.view(np.int64) == table[:1].view(np.int64)).all(axis=0)
+    row = ",".join(field % table[0, k] if same[k] else field for k, field in enumerate(_CSV_FIELDS)) + "\n"
+    return f"{CSV_HEADER}\n" + (row * len(table)) % tuple(table[:, ~same].ravel().tolist())
 
 
 def file_stems(evaluation: Evaluation) -> list[str]:

@@ -139,6 +139,30 @@ def test_csv_keeps_its_digits_for_extreme_values() -> None:
     assert_allclose(rows[:, 8], E[:NU * NV], rtol=CSV_LUX_RTOL, atol=0)
 
 
+def test_csv_text_is_each_row_formatted_alone() -> None:
+    """The constant columns formatted once into the row give the very text of formatting every row alone,
+    also for a column of 0.0 and -0.0 (equal, but printed apart) and for an empty surface."""
+    scene = build_scene()
+    full = scene.surfaces[0]
+    normals = full.normals.copy()
+    normals[:, 0] = 0.0
+    normals[::2, 0] = -0.0
+    surface = dataclasses.replace(full, normals=normals)
+    E = np.linspace(0.0, 900.0, full.point_count)
+    s = evaluate(dataclasses.replace(scene, surfaces=[surface]),
+                 SimulationResult(E, 0 * E + 1.5, E, (0, full.point_count))).surfaces[0]
+    i, j = s.surface.grid_ij
+    expected = [CSV_HEADER] + [
+        f"{i[k]},{j[k]},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{n[0]:.6f},{n[1]:.6f},{n[2]:.6f},{e:.7g},{u:.7g}"
+        for k, (p, n, e, u) in enumerate(zip(surface.points, normals, s.E_lux, s.stderr_lux, strict=True))]
+    text = surface_csv(s)
+    assert "-0.000000" in text and text == "\n".join(expected) + "\n"
+    empty = dataclasses.replace(s, surface=dataclasses.replace(full, points=full.points[:0], normals=normals[:0],
+                                                               cells=np.zeros(0, np.int64)),
+                                E_lux=s.E_lux[:0], stderr_lux=s.stderr_lux[:0])
+    assert surface_csv(empty) == CSV_HEADER + "\n"
+
+
 def test_write_results_writes_the_whole_set(tmp_path: Path, evaluated) -> None:
     _, result, evaluation = evaluated
     out = tmp_path / "new" / "out"
