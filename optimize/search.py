@@ -372,7 +372,7 @@ class _Search:
     def _optimise(self, start: Scene, product: Product, count: int) -> Solution:
         watts = None if product.watts is None else [product.watts] * count + [0.0] * (len(start.luminaires) - count)
         return optimise(start, self.task, objective=self.inner, limits=self.limits, requirements=self.requirements,
-                        power_W=watts, starts=1, throw=False, whole_room=True, give_up=GIVE_UP, **self.options)
+                        power_W=watts, starts=1, throw=False, give_up=GIVE_UP, **self.options)
 
     def _trial(self, product: Product, count: int, solution: Solution | None, begin: float, *, start: str,
                layout: str = "optimised", reason: str | None = None) -> Trial:

@@ -47,8 +47,9 @@ its start value), 5e-5 for a 1 % shortfall, so the 1e-3 that suits J of order 1 
 compliance (it did, at J = 0.0135 in the office with six luminaires: after a few backtracking halvings the
 accepted step changed J by less than 1e-3)."""
 VERIFIED_ROUNDS = 3
-"""Most optimisation rounds when verifying: a round whose layout the fresh simulation finds short of the task
-areas' targets is followed by one from that layout on newly recorded paths, with twice the margin."""
+"""Most optimisation rounds when verifying: a round whose layout the fresh simulation finds short of the room's
+targets is followed by one from that layout on newly recorded paths, with twice the margin, while that can
+close every miss (:func:`widening_helps`)."""
 MARGIN_STEP = 0.05
 """The margin a round after a zero-margin one asks for."""
 MAX_MARGIN = 0.4
@@ -262,7 +263,7 @@ def optimise(
     progress: Callable[[Progress], None] | None = None,
     objective: str = "compliance",
     power_W: ArrayLike | None = None,
-    whole_room: bool = False,
+    whole_room: bool = True,
     give_up: float | None = None,
     batch_starts: bool | None = None,
 ) -> Solution:
@@ -289,16 +290,17 @@ def optimise(
             ``seed + PATHS_SEED_OFFSET``.
         device: Warp device ("cpu", "cuda", "auto").
         requirements: Known tasks (None: the built-in table).
-        verify: Simulate the result afresh (``Solution.verification``); while the task areas then miss their
-            targets, optimise again from the result with twice the margin (at most ``VERIFIED_ROUNDS`` rounds).
+        verify: Simulate the result afresh (``Solution.verification``); while the room then misses a target that
+            a wider margin can reach (:func:`widening_helps`), optimise again from the result with twice the
+            margin (at most ``VERIFIED_ROUNDS`` rounds).
         verify_samples: Indirect samples per point of the verification run (None: ``kido simulate``'s default).
         progress: Called after every solver step.
         objective: "compliance" or "power" (:data:`OBJECTIVES`). "power" adds "dimming" to ``vary``, weighs the
             energy term by ``power_W``, and ends every round with :func:`trimmed` (the penalty schedule:
             docs/optimize.md).
         power_W: Rated input power of each luminaire [W] (the energy term's shares; None: by flux).
-        whole_room: The verified rounds go on while any required check of the room misses (False: while the task
-            areas miss their targets).
+        whole_room: The verified rounds go on while any required check of the room misses, UGR included (False:
+            while the task areas miss their targets).
         give_up: A layout whose estimate misses a target by more than this fraction of it is not verified
             (``Solution.verification`` None, ``stats["miss"]`` says which), and a verification that misses one by
             more ends the rounds: no wider margin closes such a gap (None: always verify).
@@ -359,7 +361,8 @@ def optimise(
                                      bounces=bounces, seed=seed, device=device)
         verdict = verification.verdict if whole_room else verification.workspace_verdict
         if verdict in ("pass", None) or margin >= MAX_MARGIN or (
-                give_up is not None and _verified_miss(verification) > give_up):
+                give_up is not None and _verified_miss(verification) > give_up) or not widening_helps(
+                problem, layout, verification, glare is not None and not glare_on, whole_room):
             break
         glare_on = glare_on or (glare is not None and any(g.verdict not in ("pass", None) for g in verification.glare))
         # The estimate met targets that the fresh simulation misses: the search fitted its fixed paths' noise.
@@ -404,15 +407,45 @@ def _glare_term(scene: Scene, task: str | None, requirements: Mapping[str, Requi
     return term if np.isfinite(term.limits).any() else None
 
 
+def estimate_misses(problem: LayoutProblem, layout: Layout) -> list[tuple[float, Term]]:
+    """Each objective term's relative miss of its target (without the margin; ≤ 0 where met) in the optimiser's
+    estimate at ``layout``."""
+    E, _ = problem.evaluate_layout(layout)
+    objective = problem.objective
+    return [((1.0 if t.direction == "min" else -1.0) * (1.0 - v / t.target), t)
+            for t, v in zip(objective.terms, objective.values(E), strict=True)]
+
+
 def worst_miss(problem: LayoutProblem, layout: Layout) -> tuple[float, str]:
     """The estimate's largest relative miss of a target (without the margin; ≤ 0 when every one is met) at
     ``layout``, and a text naming it, e.g. "kido_rect_workspace_desk1: Ē ≥ 500 lx missed by 38 % (estimate)"."""
-    E, _ = problem.evaluate_layout(layout)
-    objective = problem.objective
-    misses = [((1.0 if t.direction == "min" else -1.0) * (1.0 - v / t.target), t)
-              for t, v in zip(objective.terms, objective.values(E), strict=True)]
-    worst, term = max(misses, key=lambda m: m[0])
+    worst, term = max(estimate_misses(problem, layout), key=lambda m: m[0])
     return worst, f"{term.label} missed by {worst:.0%} (the optimiser's estimate)"
+
+
+def widening_helps(problem: LayoutProblem, layout: Layout, verification: Verification, glare_next: bool = False,
+                   whole_room: bool = True) -> bool:
+    """Whether another round with a wider margin can make ``verification``'s verdict pass (the room's, or the task
+    areas' without ``whole_room``): whether every check it misses is one a wider margin can close. Those are a
+    check whose estimate at ``layout`` is short of its target by at most the margin (the penalty leaves such
+    shortfalls, and the fixed paths' noise can hide one: a wider margin raises what the optimum reaches), and a
+    UGR that the next round adds the glare term for (``glare_next``) or whose estimate (the problem's glare term)
+    is within the margin of its limit. A check the estimate itself misses by more, or one without a term, is
+    beyond the optimiser as posed (positions alone cannot add the flux a ceiling lacks)."""
+    margin = problem.objective.margin
+    near = {(t.surface, t.quantity) for miss, t in estimate_misses(problem, layout) if miss <= margin}
+    for index, s in enumerate(verification.evaluation.surfaces):
+        if not whole_room and s.surface.type != "workspace":
+            continue
+        if any(c.required and c.verdict not in ("pass", None) and (index, c.quantity) not in near for c in s.checks):
+            return False
+    if not whole_room or all(g.verdict in ("pass", None) for g in verification.glare):
+        return True
+    if glare_next:
+        return True
+    glare = problem.glare
+    limits = glare.limits[np.isfinite(glare.limits)] if glare is not None else ()
+    return len(limits) > 0 and glare.constraint(layout)[0] <= margin * float(np.min(limits))
 
 
 def _verified_miss(verification: Verification) -> float:

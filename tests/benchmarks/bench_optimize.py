@@ -14,9 +14,11 @@
   per product the counts tried and why each failed, the chosen product, count, installed W and W in use.
 
 Run: ``python tests/benchmarks/bench_optimize.py [step|layout|cli|catalogue|all] [--device cpu|cuda] [--fine]
-[--verify-samples N] [--starts N] [--batch yes|no] [--shadows recorded|traced] [--quick]`` (``--fine``: the
-optimiser's grids as before, 16 × 16 on every surface; ``--verify-samples N``: N samples per point instead of the
-stop rule; ``--starts``, ``--batch``: the layout case from N starts, in lockstep or one by one; ``--shadows
+[--verify-samples N] [--starts N] [--batch yes|no] [--vary position,dimming] [--shadows recorded|traced]
+[--quick]`` (``--fine``: the optimiser's grids as before, 16 × 16 on every surface; ``--verify-samples N``: N
+samples per point instead of the stop rule; ``--starts``, ``--batch``: the layout case from N starts, in lockstep
+or one by one; ``--vary``: what the layout case may change (positions alone cannot light the office's ceiling at
+its flux; with dimming the room can comply); ``--shadows
 traced``: the backward pass replays the recorded paths' shadow rays, as before; ``--quick``: tiny grids and few
 samples, a smoke run). Prints one line per result and the machine's load average.
 """
@@ -54,13 +56,13 @@ def load() -> str:
 
 
 def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | None, starts: int,
-                 batch: bool | None) -> None:
+                 batch: bool | None, vary: tuple[str, ...] = ("position",)) -> None:
     grid = (8, 8) if quick else (32, 32)
     scene = coarsened(office(6), grid)
     begin, cpu = time.perf_counter(), time.process_time()
     solution = optimise(scene, TASK, starts=starts, max_steps=5 if quick else 150, throw=False, device=device,
                         verify_samples=verify_samples, resolution=(8, 8) if quick else (16, 16),
-                        average_resolution=None if fine else AVERAGE_RESOLUTION, batch_starts=batch)
+                        average_resolution=None if fine else AVERAGE_RESOLUTION, batch_starts=batch, vary=vary)
     total, cpu = time.perf_counter() - begin, time.process_time() - cpu
     s, v = solution.stats, solution.verification
     grids = "16×16 everywhere" if fine else f"average-only surfaces {AVERAGE_RESOLUTION[0]}×{AVERAGE_RESOLUTION[1]}"
@@ -68,7 +70,8 @@ def bench_layout(device: str, quick: bool, fine: bool, verify_samples: int | Non
     how = {True: "in lockstep", False: "one by one", None: "optimise's default order"}[batch]
     mode = ("" if starts == 1 else f", {starts} starts {how}") + (
         "; shadow rays replayed" if warp_grad.MAX_VISIBILITY_BYTES == 0 else "")
-    print(f"layout ({grids}; verification {samples}{mode}): office, 6 comets from one corner, {device}: {total:.1f} s "
+    print(f"layout ({grids}; verification {samples}{mode}; varied: {', '.join(vary)}): office, 6 comets from one "
+          f"corner, {device}: {total:.1f} s "
           f"({cpu:.1f} s CPU) to desks {v.workspace_verdict} (room {v.verdict}); {s['total_steps']} steps, "
           f"{s['evaluations']} evaluations, {s['backward_passes']} backward passes, {s['rounds']} round(s), last "
           f"verification {v.result.time_s:.1f} s ({v.result.samples} samples); {load()}")
@@ -181,6 +184,8 @@ def main() -> None:
                         help="samples per point of the verification runs; 0 (default): kido simulate's stop rule, "
                              "as kido optimize (the example's setting: 256)")
     parser.add_argument("--starts", type=int, default=1, help="layout: start layouts (kido optimize's default: 3)")
+    parser.add_argument("--vary", default="position",
+                        help="layout: what may change (kido optimize --vary; position,dimming: a compliant room)")
     parser.add_argument("--batch", choices=("yes", "no"), default=None,
                         help="layout: starts in lockstep (yes) or one by one (no); default: optimise's")
     parser.add_argument("--grid", type=int, default=32, help="catalogue: verification grid per surface (N × N)")
@@ -198,7 +203,7 @@ def main() -> None:
         bench_step(args.device, args.quick)
     if args.case in ("layout", "all"):
         bench_layout(args.device, args.quick, args.fine, verify_samples, args.starts,
-                     None if args.batch is None else args.batch == "yes")
+                     None if args.batch is None else args.batch == "yes", tuple(args.vary.split(",")))
     if args.case in ("cli", "all"):
         bench_cli(args.device, args.quick)
     if args.case in ("catalogue", "all"):

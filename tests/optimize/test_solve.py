@@ -3,12 +3,16 @@ verification, and failure modes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from optimize_scenes import MOUNTING_HEIGHT, convex_room
 
 from kido_warp.errors import KidoError
 from kido_warp.evaluation.requirements import Requirement
+from kido_warp.optimize import solve
+from kido_warp.optimize.objective import DEFAULT_MARGIN
 from kido_warp.optimize.params import Layout, LayoutSpace, Limits
 from kido_warp.optimize.solve import coarsened, optimise, start_layouts
 from kido_warp.optimize.verify import verify_layout
@@ -157,6 +161,65 @@ def test_a_start_far_behind_an_ended_one_is_abandoned(monkeypatch):
     assert all(s.steps == 3 for s in starts[1:] if s.result == "abandoned")
     monkeypatch.setattr(solve, "ABANDON_FACTOR", float("inf"))
     assert not [s for s in run().starts if s.result == "abandoned"]
+
+
+def _walls(limit: float) -> dict[str, Requirement]:
+    return {"R": dataclasses.replace(REACHABLE["R"], E_m_wall=limit)}
+
+
+def _missed_first(monkeypatch, quantities=("E_m_wall",)) -> list[str]:
+    """Make the first verification find every check passing but those of ``quantities`` (the later ones as
+    simulated); the room's verdict of every call."""
+    verdicts: list[str] = []
+
+    def verify(*args, **kwargs):
+        v = verify_layout(*args, **kwargs)
+        if not verdicts:
+            for s in v.evaluation.surfaces:
+                s.checks = [dataclasses.replace(c, verdict="fail" if c.quantity in quantities else "pass")
+                            if c.verdict is not None else c for c in s.checks]
+        verdicts.append(v.verdict)
+        return v
+
+    monkeypatch.setattr(solve, "verify_layout", verify)
+    return verdicts
+
+
+@pytest.mark.parametrize("whole_room", [True, False])
+def test_a_room_check_missed_where_the_estimate_meets_it_gets_another_round(monkeypatch, whole_room: bool):
+    """A wall that the fresh simulation finds short while the optimiser's estimate meets it (its noise) is worked
+    on in another round with a wider margin: the room decides (``whole_room=False``: the task areas alone, which
+    pass)."""
+    verdicts = _missed_first(monkeypatch)
+    room = {} if whole_room else {"whole_room": False}  # the room is the default
+    solution = optimise(cornered(), vary=("position",), starts=1, max_steps=60, throw=False, **room,
+                        **{**FAST, "requirements": _walls(1.0)})
+    assert verdicts[0] == "fail"
+    if whole_room:
+        assert solution.stats["rounds"] == len(verdicts) >= 2 and solution.stats["margin"] >= 2 * DEFAULT_MARGIN
+    else:
+        assert solution.stats["rounds"] == len(verdicts) == 1
+
+
+def test_a_room_check_beyond_the_optimiser_ends_the_rounds(monkeypatch):
+    """A wall target that positions alone cannot reach (the estimate misses it by far more than the margin) is
+    not chased with wider margins: one round, and the miss is named."""
+    verdicts = _missed_first(monkeypatch)
+    solution = optimise(cornered(), vary=("position",), starts=1, max_steps=60, throw=False,
+                        **{**FAST, "requirements": _walls(5000.0)})
+    assert verdicts == ["fail"] and solution.stats["rounds"] == 1
+    assert solution.stats["miss"].startswith("kido_rect_wall_x0: ")
+
+
+@pytest.mark.parametrize("whole_room", [True, False])
+def test_a_miss_beyond_the_optimiser_beside_one_within_it(monkeypatch, whole_room: bool):
+    """The task area's Ē missed where the estimate meets it, and a wall beyond reach: the room cannot pass, so
+    no further round; the task areas alone can, so they get one."""
+    verdicts = _missed_first(monkeypatch, ("E_m_wall", "E_m_r"))
+    solution = optimise(cornered(), vary=("position",), starts=1, max_steps=60, throw=False, whole_room=whole_room,
+                        **{**FAST, "requirements": _walls(5000.0)})
+    assert verdicts[0] == "fail" and solution.stats["rounds"] == len(verdicts)
+    assert (len(verdicts) == 1) if whole_room else (len(verdicts) >= 2)
 
 
 def test_least_squares_starts_run_one_by_one_even_when_batched():
