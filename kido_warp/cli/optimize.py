@@ -199,6 +199,9 @@ def optimize(
     for label, v in (("before", before), ("after", after)):
         stdout.print(Text(f"{label}: task areas {v.workspace_verdict or '—'}, room {v.verdict or '—'}",
                           style=VERDICT_STYLES.get(v.verdict or "", "")))
+    if after.verdict not in ("pass", None) and solution.stats["miss"]:
+        stdout.print(f"beyond the optimiser as posed: {solution.stats['miss']}; no wider margin reaches it"
+                     f"{'' if 'dimming' in variables else ' (--vary position,dimming may)'}", soft_wrap=True)
     report = _report(str(scene), model, solution, before, after, settings, load_s=load_s, total_s=total_s)
     if search is not None:
         trial = search.trial
@@ -385,6 +388,9 @@ def _report(path: str, scene: Scene, solution: Solution, before: Verification, a
         "evaluations": int(solution.stats["evaluations"]),
         "backward_passes": int(solution.stats["backward_passes"]),
         "optimiser_time_s": float(solution.stats["time_s"]),
+        "rounds": int(solution.stats["rounds"]),
+        "margin": float(solution.stats["margin"]),
+        "miss": solution.stats["miss"],
         "load_s": load_s,
         "time_s": total_s,
         "installed_W": installed_W,

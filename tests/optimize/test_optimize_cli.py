@@ -115,6 +115,23 @@ def assert_rejected(code: int, stderr: str, message: str, out: Path) -> None:
     assert not out.exists()
 
 
+def test_a_check_beyond_the_layout_ends_the_rounds_and_is_named(scenes, tmp_path: Path, monkeypatch,
+                                                              capsys) -> None:
+    """A wall target no placement of these two lamps reaches: one round, and the miss is printed and in
+    report.json, with the hint that dimming could add the flux."""
+    requirements = tmp_path / "wall.toml"
+    requirements.write_text(REQUIREMENTS.replace("E_m_wall = 0", "E_m_wall = 5000"))
+    out = tmp_path / "out"
+    code, stdout, stderr = kido(monkeypatch, capsys, "optimize", scenes["good"], "--out", out, "--starts", 1,
+                                "--max-steps", 20, *FAST, requirements)
+    assert code == 0, stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["after"]["verdict"] == "fail" and report["rounds"] == 1 and report["margin"] == 0.05
+    assert report["miss"].startswith("kido_rect_wall_x0: ")
+    assert f"beyond the optimiser as posed: {report['miss']}" in " ".join(stdout.split())
+    assert "--vary position,dimming may" in stdout
+
+
 def test_the_start_is_simulated_with_a_fixed_budget_under_the_stop_rule(scenes, tmp_path: Path, monkeypatch,
                                                                          capsys) -> None:
     """Without --verify-samples the result follows kido simulate's stop rule, the start (only compared) a fixed
