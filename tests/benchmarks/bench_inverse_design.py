@@ -33,8 +33,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from kido_warp.jobs import SimulateOptions, simulate_scene
 from kido_warp.optimize.catalogue import Product, load_catalogue
 from kido_warp.optimize.grids import Grid, average_dimming, best_grids, grid_scene, needed_dimming
@@ -64,6 +62,12 @@ class Verified:
         return {"product": g.product, "nx": g.nx, "nz": g.nz, "count": g.count, "estimated_dimming": g.dimming,
                 "dimming": self.dimming, "share": g.share, "installed_W": g.installed_W,
                 "power_W": None if self.dimming is None else g.installed_W * self.dimming, "verify_s": self.time_s}
+
+
+
+def _span(values: list[float]) -> str:
+    """``lo … hi`` of ``values`` to two decimals, "not measured" without any."""
+    return f"{min(values):.2f} … {max(values):.2f}" if values else "not measured"
 
 
 def verify(grid: Grid, scene: Scene, product: Product, device: str, seed: int, folder: Path) -> Verified:
@@ -164,8 +168,7 @@ def main() -> None:
                     f"{grid['installed_W']:.0f} W, in use {grid['power_W']:.0f} W")
                 print(f"{name:12s} {product.name:14s} {shown}; {stats['grids']} grids, {stats['estimated']} "
                       f"estimated, {stats['verified']} verified, {stats['total_s']:.1f} s "
-                      f"(indirect share {min(stats['shares'], default=np.nan):.2f} … "
-                      f"{max(stats['shares'], default=np.nan):.2f})",
+                      f"(indirect share {_span(stats['shares'])})",
                       flush=True)
             entry = {"grids": rows}
             if args.optimizer:
