@@ -353,7 +353,8 @@ def optimise(
         backward += sum(p.backward_passes for p in problems)
         if not verify:
             break
-        miss = worst_miss(problem, layout)
+        misses = estimate_misses(problem, layout)  # one evaluation of the result for both uses below
+        miss = worst_miss(misses)
         if give_up is not None and miss[0] > give_up:
             verification = None
             break
@@ -362,7 +363,7 @@ def optimise(
         verdict = verification.verdict if whole_room else verification.workspace_verdict
         if verdict in ("pass", None) or margin >= MAX_MARGIN or (
                 give_up is not None and _verified_miss(verification) > give_up) or not widening_helps(
-                problem, layout, verification, glare is not None and not glare_on, whole_room):
+                problem, layout, verification, misses, glare is not None and not glare_on, whole_room):
             break
         glare_on = glare_on or (glare is not None and any(g.verdict not in ("pass", None) for g in verification.glare))
         # The estimate met targets that the fresh simulation misses: the search fitted its fixed paths' noise.
@@ -416,24 +417,25 @@ def estimate_misses(problem: LayoutProblem, layout: Layout) -> list[tuple[float,
             for t, v in zip(objective.terms, objective.values(E), strict=True)]
 
 
-def worst_miss(problem: LayoutProblem, layout: Layout) -> tuple[float, str]:
-    """The estimate's largest relative miss of a target (without the margin; ≤ 0 when every one is met) at
-    ``layout``, and a text naming it, e.g. "kido_rect_workspace_desk1: Ē ≥ 500 lx missed by 38 % (estimate)"."""
-    worst, term = max(estimate_misses(problem, layout), key=lambda m: m[0])
+def worst_miss(misses: list[tuple[float, Term]]) -> tuple[float, str]:
+    """The largest of :func:`estimate_misses` (≤ 0 when every target is met) and a text naming it, e.g.
+    "kido_rect_workspace_desk1: Ē ≥ 500 lx missed by 38 % (the optimiser's estimate)"."""
+    worst, term = max(misses, key=lambda m: m[0])
     return worst, f"{term.label} missed by {worst:.0%} (the optimiser's estimate)"
 
 
-def widening_helps(problem: LayoutProblem, layout: Layout, verification: Verification, glare_next: bool = False,
-                   whole_room: bool = True) -> bool:
+def widening_helps(problem: LayoutProblem, layout: Layout, verification: Verification,
+                   misses: list[tuple[float, Term]], glare_next: bool, whole_room: bool) -> bool:
     """Whether another round with a wider margin can make ``verification``'s verdict pass (the room's, or the task
     areas' without ``whole_room``): whether every check it misses is one a wider margin can close. Those are a
     check whose estimate at ``layout`` is short of its target by at most the margin (the penalty leaves such
     shortfalls, and the fixed paths' noise can hide one: a wider margin raises what the optimum reaches), and a
     UGR that the next round adds the glare term for (``glare_next``) or whose estimate (the problem's glare term)
     is within the margin of its limit. A check the estimate itself misses by more, or one without a term, is
-    beyond the optimiser as posed (positions alone cannot add the flux a ceiling lacks)."""
+    beyond the optimiser as posed (positions alone cannot add the flux a ceiling lacks). ``misses``: those of
+    :func:`estimate_misses` at ``layout``."""
     margin = problem.objective.margin
-    near = {(t.surface, t.quantity) for miss, t in estimate_misses(problem, layout) if miss <= margin}
+    near = {(t.surface, t.quantity) for miss, t in misses if miss <= margin}
     for index, s in enumerate(verification.evaluation.surfaces):
         if not whole_room and s.surface.type != "workspace":
             continue

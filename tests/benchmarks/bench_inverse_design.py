@@ -64,7 +64,6 @@ class Verified:
                 "power_W": None if self.dimming is None else g.installed_W * self.dimming, "verify_s": self.time_s}
 
 
-
 def _span(values: list[float]) -> str:
     """``lo … hi`` of ``values`` to two decimals, "not measured" without any."""
     return f"{min(values):.2f} … {max(values):.2f}" if values else "not measured"
