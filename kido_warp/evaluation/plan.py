@@ -30,11 +30,11 @@ from typing import Literal
 import numpy as np
 from matplotlib import rcParams
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import RendererAgg
 from matplotlib.lines import TICKDOWN, TICKLEFT, Line2D
 from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from numpy.typing import NDArray
 
+from kido_warp.evaluation.canvas import StringTextRendererAgg
 from kido_warp.evaluation.labels import compass_side
 from kido_warp.scene.model import MeasuringSurface, Scene
 
@@ -150,9 +150,10 @@ def round_ticks(lo: float, hi: float, count: int) -> tuple[tuple[float, ...], tu
 
 
 @functools.cache
-def _measuring_renderer(dpi: float) -> RendererAgg:
-    """A renderer that only measures texts at ``dpi``."""
-    return RendererAgg(1, 1, dpi)
+def _measuring_renderer(dpi: float) -> StringTextRendererAgg:
+    """A renderer that only measures texts at ``dpi`` (as the PNGs' canvas does: the rasterisation it measures with
+    is the one the canvas then draws)."""
+    return StringTextRendererAgg(1, 1, dpi)
 
 
 def draw_ticks(ax: Axes, x: tuple[Sequence[float], Sequence[str]], y: tuple[Sequence[float], Sequence[str]], *,

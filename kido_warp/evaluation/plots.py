@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, QuadMesh
 from matplotlib.figure import Figure
 from matplotlib.image import BboxImage
@@ -33,6 +32,7 @@ from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox, TransformedBbox
 from numpy.typing import NDArray
 
+from kido_warp.evaluation.canvas import Canvas
 from kido_warp.evaluation.checks import uniformity_check
 from kido_warp.evaluation.colormaps import ColorMapping, surface_mapping, uniformity_color
 from kido_warp.evaluation.evaluation import Evaluation, SurfaceEvaluation
@@ -397,7 +397,7 @@ def surface_pixels(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
                    dpi: float = DPI) -> NDArray[np.uint8]:
     """A surface's plan page (:func:`draw_surface_plan`, sized by :func:`surface_figure_size`) rasterised at
     ``dpi``: RGBA [H, W, 4], opaque."""
-    canvas = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
+    canvas = Canvas(Figure(figsize=surface_figure_size(s), dpi=dpi))  # before drawing: text is measured
     with plot_style():
         draw_surface_plan(canvas.figure, s, scene, label=label)  # with its renderer, not a new one each (clabel)
         canvas.draw()
@@ -465,7 +465,7 @@ def surface_figure(s: SurfaceEvaluation, scene: Scene | None = None, *, label: s
                    dpi: float = DPI) -> Figure:
     """A surface's plan as a figure of its own (:func:`draw_surface_plan`), sized by :func:`surface_figure_size`
     (save it within :func:`plot_style` for the PNG's very pixels: its text was measured so)."""
-    figure = FigureCanvasAgg(Figure(figsize=surface_figure_size(s), dpi=dpi)).figure  # clabel measures with it
+    figure = Canvas(Figure(figsize=surface_figure_size(s), dpi=dpi)).figure  # clabel measures with it
     with plot_style():
         draw_surface_plan(figure, s, scene, label=label)
     return figure
@@ -553,7 +553,7 @@ def _draw_table(figure: Figure, evaluation: Evaluation, labels: Sequence[str],
 
 def png_bytes(figure: Figure) -> bytes:
     """The figure encoded as PNG, at its own resolution (:func:`.png.encode_png`)."""
-    canvas = FigureCanvasAgg(figure)
+    canvas = Canvas(figure)
     with plot_style():
         canvas.draw()
     return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], figure.dpi)[0]
