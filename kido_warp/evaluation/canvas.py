@@ -2,7 +2,7 @@
 
 Matplotlib 3.11 draws a text glyph by glyph from Python (a FreeType transform, a render and a blit per glyph, about
 35 µs each), and that loop was half the CPU time of the office's output step (tests/benchmarks/bench_outputs.py,
-docs/report.md "Time"). FreeType's whole-string rasteriser behind ``FT2Font.set_text`` and
+docs/outputs.md "Speed"). FreeType's whole-string rasteriser behind ``FT2Font.set_text`` and
 ``draw_glyphs_to_bitmap`` (matplotlib's text path up to 3.10, still public in 3.11) lays out and draws a string in
 one call, and a string drawn before at the same font, size and resolution is taken from a cache. The text lands
 where matplotlib's layout put it (that layout measures with ``set_text`` too), its origin on a whole pixel
@@ -21,9 +21,11 @@ from matplotlib.font_manager import FontProperties
 from matplotlib.ft2font import FT2Font, Kerning
 from numpy.typing import NDArray
 
-TEXT_CACHE_SIZE = 4096
-"""Most rasterised strings kept (a plan draws about 60 texts; its tick labels, colour-bar and uniformity ticks and
-many values recur from plan to plan)."""
+TEXT_CACHE_SIZE = 1024
+"""Most rasterised strings kept. A plan draws about 60 texts, and the office's 21 plans and overview 450 different
+ones (tick labels, colour-bar and uniformity ticks and many values recur from plan to plan). A long title line takes
+about 15 kB, so the cache stays within a few MB also in ``kido view``, whose panel's numbers change as it
+converges."""
 
 
 @dataclass(frozen=True)
