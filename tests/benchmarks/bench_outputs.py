@@ -64,14 +64,20 @@ def cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def timed(fn: Callable[[], object], repeat: int) -> tuple[float, float, float]:
-    """Best and median wall time [s] of ``repeat`` calls, and the least CPU time [s] one took (all processes). Each
-    call starts with the PNGs' text cache empty, as the output step of a fresh ``kido simulate`` does."""
+def empty_text_cache() -> None:
+    """Empty the PNGs' text cache (:func:`kido_warp.evaluation.canvas.rasterised_text`), as the output step of a
+    fresh ``kido simulate`` finds it."""
     from kido_warp.evaluation.canvas import rasterised_text
 
+    rasterised_text.cache_clear()
+
+
+def timed(fn: Callable[[], object], repeat: int) -> tuple[float, float, float]:
+    """Best and median wall time [s] of ``repeat`` calls, and the least CPU time [s] one took (all processes). Each
+    call starts with the PNGs' text cache empty (:func:`empty_text_cache`)."""
     times, cpu = [], []
     for _ in range(repeat):
-        rasterised_text.cache_clear()
+        empty_text_cache()
         start, start_cpu = time.perf_counter(), cpu_s()
         fn()
         times.append(time.perf_counter() - start)
@@ -99,7 +105,6 @@ def main() -> None:
 
     wp.config.quiet = True
     from kido_warp.evaluation import outputs
-    from kido_warp.evaluation.canvas import rasterised_text
     from kido_warp.evaluation.labels import surface_labels
     from kido_warp.evaluation.outputs import output_files, png_workers, surface_csv
     from kido_warp.evaluation.plots import overview_figure, png_bytes, render_surface
@@ -141,7 +146,7 @@ def main() -> None:
     try:
         best, median, cpu = timed(all_files, args.repeat)
         print(f"  {'all, one process':<24} {best:7.3f} s {median:6.3f} s {cpu:6.3f} s   (no workers, not written)")
-        rasterised_text.cache_clear()
+        empty_text_cache()
         profile.runcall(all_files)
     finally:
         outputs.png_workers = workers
